@@ -1,0 +1,510 @@
+"""Batched MLS-MPM solver (2D and 3D) with fluid, elastic and shape-matched rigid solids.
+
+One :class:`MPMSolver` simulates ``num_envs`` independent envs inside the same kernels; every
+particle and grid field has a leading env axis and every env has its own grid. The physics of
+one particle or grid node is written once, as Taichi functions, and run by one of two schedules:
+
+``env_parallel`` (CPU)
+    one parallel loop over envs; each env's thread runs all substeps of a control step
+    (drivers, emission, P2G, grid update, G2P, shape matching) with plain read-modify-write
+    scatter. One launch per control step, no float atomics, deterministic (measured fastest on
+    CPU: atomics in P2G cost 3-5x there).
+``particle_parallel`` (GPU)
+    one launch per phase and substep, each parallel over all envs' particles or nodes, with
+    atomic scatter.
+
+MLS-MPM (Hu et al. 2018) with quadratic B-splines and APIC transfer; substep order: drivers,
+walls and spouts move; clear grid; P2G; grid update (gravity, walls); G2P; rigid projection.
+"""
+
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+import taichi as ti
+
+from .colliders import Colliders
+from .config import SolverConfig
+from .drivers import Drivers
+from .materials import Material, fixed_corotated_kirchhoff_stress, fluid_kirchhoff_stress
+from .particles import Particles
+from .render import Renderer
+from .rigid import RigidBodies
+from .runtime import current_runtime, init_taichi
+from .sampling import VelocitySampler
+from .scene import SceneLayout, SceneState, angular_dim
+from .spouts import Spouts
+from .walls import MovingWalls
+
+FACE_CODES = {"slip": 0, "sticky": 1, "open": 2}
+SLIP, STICKY, OPEN = 0, 1, 2
+J_MIN = 0.05  # floor on the fluid volume ratio: keeps the pressure finite under extreme compression
+
+
+def _is_bad(x):
+    """True if any component is NaN/inf (checked on the bits: immune to fast-math folding)."""
+    bad = 0
+    for i in ti.static(range(x.n)):
+        if (ti.bit_cast(x[i], ti.u32) & ti.u32(0x7F800000)) == ti.u32(0x7F800000):
+            bad = 1
+    return bad
+
+
+_is_bad = ti.func(_is_bad)
+
+
+@ti.data_oriented
+class MPMSolver:
+    """Batched MLS-MPM simulation of one :class:`SceneLayout`.
+
+    Parameters
+    ----------
+    layout:
+        What every env shares (domain, materials, bodies, drivers, ...).
+    config:
+        Time step, substeps per control step, gravity, schedule.
+    num_envs:
+        Number of envs simulated together.
+    sample_res:
+        Nodes per axis of the observation grid that :meth:`velocity_field` samples the fluid
+        velocity on (default: the simulation grid).
+    """
+
+    def __init__(self, layout: SceneLayout, config: SolverConfig = SolverConfig(), num_envs: int = 1,
+                 sample_res: Optional[Sequence[int]] = None):
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        runtime = current_runtime() or init_taichi()
+        self.layout, self.config, self.num_envs = layout, config, int(num_envs)
+        dom = layout.domain
+        self.dim = d = layout.dim
+        self.res, self.dx = dom.res, dom.dx
+        self.inv_dx = 1.0 / dom.dx
+        self.dt, self.substeps = config.dt, config.substeps
+        self.gravity = config.gravity_vector(d)
+        self._check_time_step()
+        self.schedule = config.schedule
+        if self.schedule == "auto":
+            self.schedule = "particle_parallel" if runtime.is_gpu else "env_parallel"
+        self.arch, self.threads = runtime.arch, runtime.threads
+
+        self.p = Particles(layout, self.num_envs)
+        self.colliders = Colliders(layout)
+        self.walls = MovingWalls(layout, self.num_envs, self.dt)
+        self.drivers = Drivers(layout, self.num_envs, self.dt, self.p)
+        self.spouts = Spouts(layout, self.num_envs, self.dt, self.substeps, self.p)
+        self.bodies = RigidBodies(layout, self.num_envs, self.p, self.colliders)
+        self.sampler = VelocitySampler(layout, self.num_envs, self.p, sample_res)
+        self.renderer = Renderer(layout, self.num_envs, self.p, self.walls)
+        self.gv = ti.Vector.field(d, ti.f32, shape=(self.num_envs,) + self.res)
+        self.gm = ti.field(ti.f32, shape=(self.num_envs,) + self.res)
+        self.unstable_flag = ti.field(ti.i32, shape=self.num_envs)
+
+        fl = layout.fluid
+        self.bulk_modulus, self.viscosity, self.tension = fl.bulk_modulus, fl.viscosity, fl.tension
+        self.has_elastic = layout.elastic is not None
+        self.mu, self.lam = layout.elastic.lame if self.has_elastic else (0.0, 0.0)
+        self.stress_factor = -self.dt * 4.0 * self.inv_dx**2
+        self.bound = dom.boundary_cells
+        self.faces = [FACE_CODES[f] for f in dom.boundary]
+        self.face_limits = list(zip(dom.interior_lo, dom.interior_hi))
+        self.fluid_region = layout.fluid_region
+        self.has_fluid_region = layout.fluid_region is not None
+        self.n_body_particles = layout.n_body_particles
+        self.free_start = layout.free_start
+        self.capacity = layout.capacity
+        self.park = tuple(s / 2 for s in dom.size)  # where removed particles wait (never read)
+        self.v_limit = config.instability_speed
+        self.max_grid_speed = config.max_grid_speed
+        self.clamp_grid = config.max_grid_speed is not None
+        self.steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._loaded = np.zeros(self.num_envs, dtype=bool)
+
+    def _check_time_step(self) -> None:
+        cfl = self.layout.fluid.sound_speed * self.dt / self.dx
+        if cfl > 1.0:
+            raise ValueError(
+                f"dt = {self.dt} s is too large: the fluid's speed of sound "
+                f"{self.layout.fluid.sound_speed:.3g} m/s crosses {cfl:.2f} cells per substep (must be <= 1)"
+            )
+        if self.layout.elastic is not None:
+            cfl_e = self.layout.elastic.wave_speed * self.dt / self.dx
+            if cfl_e > 1.0:
+                raise ValueError(f"dt = {self.dt} s is too large for the elastic material "
+                                 f"({cfl_e:.2f} cells per substep, must be <= 1)")
+
+    # ---------------------------------------------------------------------------------------
+    # physics of one particle / node (shared by both schedules)
+    # ---------------------------------------------------------------------------------------
+    @ti.func
+    def _weights(self, x):
+        xp = x * self.inv_dx
+        base = ti.cast(xp - 0.5, ti.i32)
+        fx = xp - ti.cast(base, ti.f32)
+        w = [0.5 * (1.5 - fx) ** 2, 0.75 - (fx - 1.0) ** 2, 0.5 * (fx - 0.5) ** 2]
+        return base, fx, w
+
+    @ti.func
+    def _p2g(self, b, p, atomic: ti.template()):
+        x, v, m, c = self.p.x[b, p], self.p.v[b, p], self.p.mass[b, p], self.p.C[b, p]
+        mat = self.p.mat[b, p]
+        base, fx, w = self._weights(x)
+        affine = m * c
+        if mat == int(Material.FLUID):
+            tau = fluid_kirchhoff_stress(self.p.J[b, p], self.bulk_modulus, self.viscosity, c, self.dim)
+            affine += self.stress_factor * self.p.vol[b, p] * tau
+        if ti.static(self.has_elastic):
+            if mat == int(Material.ELASTIC):
+                tau = fixed_corotated_kirchhoff_stress(self.p.F[b, p], self.mu, self.lam)
+                affine += self.stress_factor * self.p.vol[b, p] * tau
+        # momentum at node base+off is weight * (m v + affine (off - fx) dx) = weight * (q0 + a_dx off)
+        a_dx = affine * self.dx
+        q0 = m * v - a_dx @ fx
+        for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
+            weight = 1.0
+            for a in ti.static(range(self.dim)):
+                weight *= w[off[a]][a]
+            mom = weight * (q0 + a_dx @ off)
+            idx = base + off
+            if ti.static(atomic):
+                ti.atomic_add(self.gv[b, idx], mom)
+                ti.atomic_add(self.gm[b, idx], weight * m)
+            else:
+                self.gv[b, idx] = self.gv[b, idx] + mom
+                self.gm[b, idx] = self.gm[b, idx] + weight * m
+
+    @ti.func
+    def _grid_node(self, b, node):
+        m = self.gm[b, node]
+        v = ti.Vector.zero(ti.f32, self.dim)
+        if m > 0.0:
+            v = self.gv[b, node] / m + self.dt * ti.Vector(self.gravity)
+            for a in ti.static(range(self.dim)):
+                lo_face = ti.static(self.faces[2 * a])
+                hi_face = ti.static(self.faces[2 * a + 1])
+                if node[a] < self.bound:
+                    if ti.static(lo_face == SLIP):
+                        v[a] = ti.max(v[a], 0.0)
+                    elif ti.static(lo_face == STICKY):
+                        v = ti.Vector.zero(ti.f32, self.dim)
+                if node[a] > self.res[a] - self.bound:
+                    if ti.static(hi_face == SLIP):
+                        v[a] = ti.min(v[a], 0.0)
+                    elif ti.static(hi_face == STICKY):
+                        v = ti.Vector.zero(ti.f32, self.dim)
+            self.walls.constrain(b, ti.cast(node, ti.f32) * self.dx, v)
+            if ti.static(self.clamp_grid):
+                v = ti.math.clamp(v, -self.max_grid_speed, self.max_grid_speed)
+        self.gv[b, node] = v
+
+    @ti.func
+    def _g2p(self, b, p, atomic: ti.template()):
+        x = self.p.x[b, p]
+        mat = self.p.mat[b, p]
+        base, fx, w = self._weights(x)
+        v = ti.Vector.zero(ti.f32, self.dim)
+        s1 = ti.Matrix.zero(ti.f32, self.dim, self.dim)
+        for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
+            weight = 1.0
+            for a in ti.static(range(self.dim)):
+                weight *= w[off[a]][a]
+            g = self.gv[b, base + off]
+            v += weight * g
+            s1 += weight * g.outer_product(ti.cast(off, ti.f32))
+        c = 4.0 * self.inv_dx * (s1 - v.outer_product(fx))
+        x += self.dt * v
+        if mat == int(Material.FLUID):
+            j = self.p.J[b, p] * (1.0 + self.dt * c.trace())
+            if ti.static(not self.tension):
+                j = ti.min(j, 1.0)
+            self.p.J[b, p] = ti.max(j, J_MIN)
+        if ti.static(self.has_elastic):
+            if mat == int(Material.ELASTIC):
+                self.p.F[b, p] = (ti.Matrix.identity(ti.f32, self.dim) + self.dt * c) @ self.p.F[b, p]
+        keep = 1
+        # domain faces: walls hold every particle inside; open faces let fluid out
+        for a in ti.static(range(self.dim)):
+            for side in ti.static(range(2)):
+                face = ti.static(self.faces[2 * a + side])
+                limit = ti.static(self.face_limits[a][side])
+                outside = 0
+                if ti.static(side == 0):
+                    outside = x[a] < limit
+                else:
+                    outside = x[a] > limit
+                if outside:
+                    if ti.static(face == OPEN):
+                        if mat == int(Material.FLUID):
+                            keep = 0
+                    x[a] = limit
+                    if ti.static(face == STICKY):
+                        v = ti.Vector.zero(ti.f32, self.dim)
+                    elif ti.static(side == 0):
+                        v[a] = ti.max(v[a], 0.0)
+                    else:
+                        v[a] = ti.min(v[a], 0.0)
+        if ti.static(self.has_fluid_region):
+            if mat == int(Material.FLUID):
+                for a in ti.static(range(self.dim)):
+                    if x[a] < self.fluid_region[0][a] or x[a] > self.fluid_region[1][a]:
+                        keep = 0
+        self.walls.project_particle(b, x, v)
+        if ti.static(self.colliders.n > 0):
+            if mat != int(Material.RIGID):
+                self.colliders.push_particle(mat, x, v)
+        if _is_bad(v) or _is_bad(x) or v.norm_sqr() > self.v_limit**2:
+            self.unstable_flag[b] = 1
+        if keep:
+            self.p.x[b, p] = x
+            self.p.v[b, p] = v
+            self.p.C[b, p] = c
+        else:
+            self.p.x[b, p] = ti.Vector(self.park)
+            self.p.v[b, p] = ti.Vector.zero(ti.f32, self.dim)
+            self.p.push_free(b, p, atomic)
+
+    # ---------------------------------------------------------------------------------------
+    # schedule 1: one thread per env, all substeps in one launch (CPU)
+    # ---------------------------------------------------------------------------------------
+    @ti.func
+    def _substep_env(self, b, s):
+        self.walls.update(b)
+        self.drivers.update(b)
+        self.drivers.place_all(b)
+        self.spouts.emit(b, s)
+        for node in ti.grouped(ti.ndrange(*self.res)):
+            self.gv[b, node] = ti.Vector.zero(ti.f32, self.dim)
+            self.gm[b, node] = 0.0
+        for p in range(self.capacity):
+            if self.p.active[b, p]:
+                self._p2g(b, p, False)
+        for node in ti.grouped(ti.ndrange(*self.res)):
+            self._grid_node(b, node)
+        for p in range(self.n_body_particles):
+            self._g2p(b, p, False)
+        for p in range(self.free_start, self.capacity):
+            if self.p.active[b, p]:
+                self._g2p(b, p, False)
+        self.bodies.project_all(b)
+
+    @ti.kernel
+    def _advance_env_parallel(self):
+        ti.loop_config(block_dim=1)
+        for b in range(self.num_envs):
+            if self.unstable_flag[b] == 0:
+                for s in range(self.substeps):
+                    self._substep_env(b, s)
+                self.spouts.settle(b)
+
+    # ---------------------------------------------------------------------------------------
+    # schedule 2: one launch per phase, parallel over all envs' particles (GPU)
+    # ---------------------------------------------------------------------------------------
+    @ti.kernel
+    def _pp_kinematics(self, s: ti.i32):
+        for b in range(self.num_envs):
+            if self.unstable_flag[b] == 0:
+                self.walls.update(b)
+                self.drivers.update(b)
+                self.spouts.emit(b, s)
+
+    @ti.kernel
+    def _pp_place_drivers(self):
+        for b, i in ti.ndrange(self.num_envs, self.free_start - self.n_body_particles):
+            p = i + self.n_body_particles
+            for k in ti.static(range(self.drivers.n)):
+                start = ti.static(self.drivers.offsets[k])
+                if p >= start and p < start + self.drivers.specs[k].n_particles:
+                    self.drivers.place_particle(b, k, p)
+
+    @ti.kernel
+    def _pp_clear(self):
+        for I in ti.grouped(self.gm):
+            self.gv[I] = ti.Vector.zero(ti.f32, self.dim)
+            self.gm[I] = 0.0
+
+    @ti.kernel
+    def _pp_p2g(self):
+        for b, p in ti.ndrange(self.num_envs, self.capacity):
+            if self.unstable_flag[b] == 0 and self.p.active[b, p]:
+                self._p2g(b, p, True)
+
+    @ti.kernel
+    def _pp_grid(self):
+        for I in ti.grouped(self.gm):
+            b = I[0]
+            node = ti.Vector([I[a + 1] for a in ti.static(range(self.dim))])
+            if self.unstable_flag[b] == 0:
+                self._grid_node(b, node)
+
+    @ti.kernel
+    def _pp_g2p(self):
+        for b, p in ti.ndrange(self.num_envs, self.capacity):
+            if self.unstable_flag[b] == 0 and self.p.active[b, p] and self.p.mat[b, p] != int(Material.DRIVER):
+                self._g2p(b, p, True)
+
+    @ti.kernel
+    def _pp_bodies(self):
+        for b in range(self.num_envs):
+            if self.unstable_flag[b] == 0:
+                self.bodies.project_all(b)
+
+    @ti.kernel
+    def _pp_settle(self):
+        for b in range(self.num_envs):
+            self.spouts.settle(b)
+
+    def _advance_particle_parallel(self):
+        for s in range(self.substeps):
+            self._pp_kinematics(s)
+            if self.drivers.n:
+                self._pp_place_drivers()
+            self._pp_clear()
+            self._pp_p2g()
+            self._pp_grid()
+            self._pp_g2p()
+            if self.bodies.n:
+                self._pp_bodies()
+        if self.spouts.n:
+            self._pp_settle()
+
+    # ---------------------------------------------------------------------------------------
+    # public API
+    # ---------------------------------------------------------------------------------------
+    def reset(self, states, env_ids=None) -> None:
+        """Load initial states into some envs; the other envs are not touched.
+
+        Parameters
+        ----------
+        states:
+            One :class:`SceneState` per env in ``env_ids`` (or a single state for all of them).
+        env_ids:
+            Indices of the envs to reset; default: all.
+        """
+        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        if ids.size == 0:
+            return
+        if np.any(ids < 0) or np.any(ids >= self.num_envs) or len(np.unique(ids)) != len(ids):
+            raise ValueError(f"env_ids must be distinct indices in [0, {self.num_envs}), got {ids.tolist()}")
+        if isinstance(states, SceneState):
+            states = [states] * len(ids)
+        states = list(states)
+        if len(states) != len(ids):
+            raise ValueError(f"got {len(states)} states for {len(ids)} envs")
+        for s in states:
+            if s.layout != self.layout:
+                raise ValueError("a SceneState was built for a different layout than this solver's "
+                                 "(bodies, drivers, walls, spouts, colliders, materials and capacity must match)")
+            for name in ("x", "v", "mass", "volume"):
+                if not np.all(np.isfinite(getattr(s, name))):
+                    raise ValueError(f"SceneState.{name} has non-finite values")
+        ids32 = ids.astype(np.int32)
+        self.p.load(ids32, states)
+        self.drivers.load(ids32, states)
+        self.walls.load(ids32, states)
+        self.spouts.load(ids32, states)
+        self.bodies.load(ids32)
+        self._clear_flags(ids32)
+        self.steps[ids] = 0
+        self._loaded[ids] = True
+
+    @ti.kernel
+    def _clear_flags(self, ids: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+        for e in range(ids.shape[0]):
+            self.unstable_flag[ids[e]] = 0
+
+    def step(self) -> None:
+        """Advance every (stable) env by one control step: ``config.substeps`` substeps."""
+        if not self._loaded.all():
+            raise RuntimeError(f"envs {np.flatnonzero(~self._loaded).tolist()} were never reset")
+        if self.schedule == "env_parallel":
+            self._advance_env_parallel()
+        else:
+            self._advance_particle_parallel()
+        self.steps += 1
+
+    def _array(self, name, value, shape, dtype=np.float32):
+        """Commands: a NumPy array (checked: shape, finite) or a contiguous framework tensor of
+        the right shape (passed to the kernel zero-copy; the caller checks its values)."""
+        if isinstance(value, np.ndarray) or np.isscalar(value) or isinstance(value, (list, tuple)):
+            arr = np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=dtype), shape)
+                                       if np.ndim(value) < len(shape) else np.asarray(value, dtype=dtype))
+            if arr.shape != tuple(shape):
+                raise ValueError(f"{name} must have shape {tuple(shape)}, got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} has non-finite values: {arr.tolist()}")
+            return arr
+        if tuple(value.shape) != tuple(shape):
+            raise ValueError(f"{name} must have shape {tuple(shape)}, got {tuple(value.shape)}")
+        return value
+
+    def set_driver_commands(self, linear_accel, angular_accel) -> None:
+        """Commanded accelerations of every driver, held until changed: ``linear_accel``
+        ``[num_envs, n_drivers, dim]`` (m/s^2), ``angular_accel`` ``[num_envs, n_drivers, 1|3]`` (rad/s^2)."""
+        nd = self.drivers.n
+        self.drivers.set_commands(self._array("linear_accel", linear_accel, (self.num_envs, nd, self.dim)),
+                                  self._array("angular_accel", angular_accel,
+                                              (self.num_envs, nd, angular_dim(self.dim))))
+
+    def set_wall_commands(self, accel) -> None:
+        """Commanded acceleration (m/s^2) of every moving wall, ``[num_envs, n_walls]``."""
+        self.walls.set_accel(self._array("wall accel", accel, (self.num_envs, self.walls.n)))
+
+    def set_spout_commands(self, center, direction, speed, radius) -> None:
+        """Spout pose to reach by the end of the next control step: ``center``, ``direction``
+        ``[num_envs, n_spouts, dim]`` (m; direction need not be unit), ``speed`` (m/s) and
+        ``radius`` (m) ``[num_envs, n_spouts]``. Radius 0 or speed 0 emits nothing."""
+        ns, d = self.spouts.n, self.dim
+        speed = self._array("spout speed", speed, (self.num_envs, ns))
+        radius = self._array("spout radius", radius, (self.num_envs, ns))
+        direction = self._array("spout direction", direction, (self.num_envs, ns, d))
+        if isinstance(speed, np.ndarray):
+            if np.any(speed < 0) or np.any(radius < 0):
+                raise ValueError("spout speed and radius must be >= 0")
+            if np.any(np.linalg.norm(direction, axis=-1) == 0):
+                raise ValueError("spout direction must be non-zero")
+        self.spouts.set_commands(self._array("spout center", center, (self.num_envs, ns, d)), direction,
+                                 speed, radius)
+
+    @property
+    def unstable(self) -> np.ndarray:
+        """``[num_envs]`` bool: envs whose state became non-finite or exploded. They are frozen
+        (not stepped) until reset."""
+        return self.unstable_flag.to_numpy().astype(bool)
+
+    def body_state(self) -> dict:
+        return self.bodies.state()
+
+    def driver_state(self) -> dict:
+        return self.drivers.state()
+
+    def wall_state(self) -> dict:
+        return self.walls.state()
+
+    def spout_state(self) -> dict:
+        return self.spouts.state()
+
+    def velocity_field(self, out=None):
+        """Fluid and solid velocity (m/s; drivers excluded) sampled on the observation grid,
+        ``[num_envs, dim, *sample_res]``, channels first, axes in x, y(, z) order.
+
+        ``out`` may be a preallocated contiguous float32 array or tensor of that shape (a torch
+        tensor on the simulation's device is written in place); otherwise a NumPy array is
+        returned."""
+        return self.sampler.sample(self.schedule == "env_parallel", out)
+
+    def render(self, width: int = 256) -> np.ndarray:
+        """RGB frames ``[num_envs, H, W, 3]`` uint8 (2D: the scene; 3D: a front view)."""
+        return self.renderer.render(width)
+
+    def particles(self, env: int = 0) -> dict:
+        """NumPy copy of one env's particle arrays (``x``, ``v``, ``J``, ``mass``, ``vol``,
+        ``mat``, ``active``)."""
+        return self.p.to_numpy(env)
+
+    def describe(self) -> dict:
+        return {
+            "dim": self.dim, "grid": list(self.res), "dx": self.dx, "dt": self.dt, "substeps": self.substeps,
+            "num_envs": self.num_envs, "capacity": self.capacity, "bodies": len(self.layout.bodies),
+            "drivers": len(self.layout.drivers), "schedule": self.schedule, "arch": self.arch, "threads": self.threads,
+        }
