@@ -47,6 +47,32 @@ def polar_rotation(a: ti.template()):
 
 
 @ti.func
+def extract_rotation_3d(a, r0, iterations: ti.template()):
+    """Rotation part of ``a``, refined from the guess ``r0`` (Mueller et al. 2016, "A robust
+    method to extract the rotational part of deformations"): each iteration rotates ``r``
+    about ``sum_i r_i x a_i / |sum_i r_i . a_i|``. Warm-started from the last substep's
+    rotation it converges in a few iterations, is robust to degenerate and reflected ``a``,
+    and is far smaller to compile than Taichi's 3D SVD."""
+    r = r0
+    for _ in range(iterations):
+        num = ti.Vector.zero(ti.f32, 3)
+        den = 0.0
+        for i in ti.static(range(3)):
+            num += r[:, i].cross(a[:, i])
+            den += r[:, i].dot(a[:, i])
+        omega = num / (ti.abs(den) + 1e-9)
+        w = omega.norm()
+        if w > 1e-9:
+            k = omega / w
+            kx = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            r = (ti.Matrix.identity(ti.f32, 3) + ti.sin(w) * kx + (1.0 - ti.cos(w)) * kx @ kx) @ r
+    # re-orthonormalise (rounding only)
+    c0 = r[:, 0].normalized()
+    c1 = (r[:, 1] - c0.dot(r[:, 1]) * c0).normalized()
+    return ti.Matrix.cols([c0, c1, c0.cross(c1)])
+
+
+@ti.func
 def fluid_kirchhoff_stress(j, bulk_modulus, viscosity, c, dim: ti.template()):
     """tau = -p J I + viscous part, with pressure p = K (1 - J) and tau_visc = mu J (C + C^T)."""
     tau = bulk_modulus * j * (j - 1.0) * ti.Matrix.identity(ti.f32, dim)

@@ -5,8 +5,8 @@ rigid motion of the body:
 
 - centre of mass ``c = sum m x / M`` and velocity ``V = sum m v / M``;
 - rotation ``R = polar(sum m (x - c) q^T)``, with rest offsets ``q`` from the body's centre of
-  mass at reset (the matrix is divided by ``sum m |q|^2`` first: Taichi's f32 SVD fails on
-  tiny entries);
+  mass at reset (closed form in 2D; in 3D Mueller et al.'s 2016 iteration warm-started from the
+  previous rotation, on the matrix divided by ``sum m |q|^2`` so its entries are of order one);
 - angular velocity ``omega = I^-1 L`` with the angular momentum ``L = sum m (x - c) x v`` and
   the rotated rest inertia ``I = R I_0 R^T``;
 - particles get ``x = c + R q``, ``v = V + omega x R q`` and the rigid velocity gradient as
@@ -23,8 +23,11 @@ import numpy as np
 import taichi as ti
 
 from .drivers import rotate_offset_velocity, skew_velocity_gradient
-from .materials import polar_rotation
+from .materials import extract_rotation_3d, polar_rotation
 from .scene import SceneLayout, angular_dim
+
+
+ROTATION_ITERATIONS = 8  # 3D rotation refinement steps per substep (warm-started)
 
 
 @ti.func
@@ -56,12 +59,23 @@ class RigidBodies:
         self.mass = ti.field(ti.f32, shape=shape)
         self.inertia_inv = ti.Matrix.field(a, a, ti.f32, shape=shape)  # rest frame
         self.scale = ti.field(ti.f32, shape=shape)  # sum m |q|^2
+        # particle ranges as fields, so the body loop is a runtime loop: one copy of the
+        # (large, in 3D) SVD code in a kernel instead of one per body
+        nb = max(self.n, 1)
+        self.start = ti.field(ti.i32, shape=nb)
+        self.stop = ti.field(ti.i32, shape=nb)
+        self.rigid = ti.field(ti.i32, shape=nb)
+        if self.n:
+            self.start.from_numpy(np.array(self.offsets, dtype=np.int32))
+            self.stop.from_numpy(np.array([o + s.n_particles for o, s in zip(self.offsets, self.specs)], dtype=np.int32))
+            self.rigid.from_numpy(np.array([int(s.rigid) for s in self.specs], dtype=np.int32))
+        self.any_rigid = any(s.rigid for s in self.specs)
+        self.any_soft = any(not s.rigid for s in self.specs)
 
     @ti.func
-    def _fit(self, b, k: ti.template()):
+    def _fit(self, b, k):
         """Best rigid motion (c, V, R, omega) of body ``k``'s current particles."""
-        start = ti.static(self.offsets[k])
-        stop = ti.static(self.offsets[k] + self.specs[k].n_particles)
+        start, stop = self.start[k], self.stop[k]
         m_sum = 0.0
         mx = ti.Vector.zero(ti.f32, self.dim)
         mv = ti.Vector.zero(ti.f32, self.dim)
@@ -79,7 +93,11 @@ class RigidBodies:
             r = self.p.x[b, p] - c
             a_pq += m * r.outer_product(self.p.rest[b, p])
             ang += m * cross(r, self.p.v[b, p] - vel, self.dim)
-        rot = polar_rotation(a_pq / self.scale[b, k])
+        rot = ti.Matrix.identity(ti.f32, self.dim)
+        if ti.static(self.dim == 2):
+            rot = polar_rotation(a_pq)
+        else:
+            rot = extract_rotation_3d(a_pq / self.scale[b, k], self.rotation[b, k], ROTATION_ITERATIONS)
         omega = ti.Vector.zero(ti.f32, self.adim)
         if ti.static(self.dim == 2):
             omega = self.inertia_inv[b, k] @ ang
@@ -88,16 +106,15 @@ class RigidBodies:
         return c, vel, rot, omega
 
     @ti.func
-    def _store(self, b, k: ti.template(), c, vel, rot, omega):
+    def _store(self, b, k, c, vel, rot, omega):
         self.com[b, k] = c
         self.velocity[b, k] = vel
         self.rotation[b, k] = rot
         self.omega[b, k] = omega
 
     @ti.func
-    def project(self, b, k: ti.template()):
-        start = ti.static(self.offsets[k])
-        stop = ti.static(self.offsets[k] + self.specs[k].n_particles)
+    def project(self, b, k):
+        start, stop = self.start[k], self.stop[k]
         c, vel, rot, omega = self._fit(b, k)
         if ti.static(self.colliders.acts_on_rigid):
             push_lo = ti.Vector.zero(ti.f32, self.dim)
@@ -120,22 +137,23 @@ class RigidBodies:
 
     @ti.func
     def project_all(self, b):
-        for k in ti.static(range(self.n)):
-            if ti.static(self.specs[k].rigid):
-                self.project(b, k)
+        if ti.static(self.any_rigid):
+            for k in range(self.n):
+                if self.rigid[k]:
+                    self.project(b, k)
 
     @ti.func
     def track_soft(self, b):
-        for k in ti.static(range(self.n)):
-            if ti.static(not self.specs[k].rigid):
-                c, vel, rot, omega = self._fit(b, k)
-                self._store(b, k, c, vel, rot, omega)
+        if ti.static(self.any_soft):
+            for k in range(self.n):
+                if not self.rigid[k]:
+                    c, vel, rot, omega = self._fit(b, k)
+                    self._store(b, k, c, vel, rot, omega)
 
     @ti.func
-    def init_body(self, b, k: ti.template()):
+    def init_body(self, b, k):
         """Rest shape = the loaded positions relative to their centre of mass (R = I)."""
-        start = ti.static(self.offsets[k])
-        stop = ti.static(self.offsets[k] + self.specs[k].n_particles)
+        start, stop = self.start[k], self.stop[k]
         m_sum = 0.0
         mx = ti.Vector.zero(ti.f32, self.dim)
         for p in range(start, stop):
@@ -163,9 +181,9 @@ class RigidBodies:
     @ti.kernel
     def _load(self, ids: ti.types.ndarray(dtype=ti.i32, ndim=1)):
         for e in range(ids.shape[0]):
-            for k in ti.static(range(self.n)):
+            for k in range(self.n):
                 self.init_body(ids[e], k)
-                if ti.static(self.specs[k].rigid):
+                if self.rigid[k]:
                     self.project(ids[e], k)
 
     def load(self, ids: np.ndarray) -> None:
@@ -180,7 +198,7 @@ class RigidBodies:
     def state(self) -> dict:
         """Per env and body: ``position`` (centre of mass, m), ``rotation`` (matrix),
         ``velocity`` (m/s), ``angular_velocity`` (rad/s; one component in 2D), ``mass``."""
-        if any(not s.rigid for s in self.specs):
+        if self.any_soft:
             self._track()
         n = self.n
         out = {

@@ -37,7 +37,8 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def init_taichi(arch: str = "cpu", threads: Optional[int] = None, debug: bool = False) -> Runtime:
+def init_taichi(arch: str = "cpu", threads: Optional[int] = None, debug: bool = False,
+                fast_compile: bool = False) -> Runtime:
     """Initialise Taichi once for this process and return the runtime description.
 
     Parameters
@@ -48,6 +49,9 @@ def init_taichi(arch: str = "cpu", threads: Optional[int] = None, debug: bool = 
         CPU worker threads; default: the cores available to this process. Ignored on GPU.
     debug:
         Taichi debug mode (bounds checks; slow).
+    fast_compile:
+        Skip Taichi's advanced optimisations: kernels compile about 4x faster (3D: 3 s instead
+        of 12 s) and run about 1.4x slower. For tests and short scripts.
     """
     global _RUNTIME
     if arch not in ARCHS:
@@ -68,7 +72,8 @@ def init_taichi(arch: str = "cpu", threads: Optional[int] = None, debug: bool = 
         return _RUNTIME
     n_threads = int(threads) if threads is not None else available_cores()
     ti_arch = {"cpu": ti.cpu, "cuda": ti.cuda, "gpu": ti.gpu, "auto": ti.gpu}[arch]
-    kwargs = dict(default_fp=ti.f32, default_ip=ti.i32, debug=debug, log_level=ti.WARN, random_seed=0)
+    kwargs = dict(default_fp=ti.f32, default_ip=ti.i32, debug=debug, log_level=ti.WARN, random_seed=0,
+                  advanced_optimization=not fast_compile)
     if arch == "auto":
         # ti.gpu falls back to the CPU when no GPU backend is present.
         ti.init(arch=ti_arch, cpu_max_num_threads=n_threads, **kwargs)
