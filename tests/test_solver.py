@@ -195,7 +195,7 @@ def test_moving_wall_pushes_fluid_and_stops_at_its_limit(batch3):
     assert walls["position"][2, 0] == pytest.approx(0.1)
     p = batch3.particles(0)
     moving = p["active"] & (p["mat"] != int(Material.DRIVER))
-    assert p["x"][moving, 0].min() >= 0.3 - 1e-6
+    assert p["x"][moving, 0].min() >= 0.3 - DOMAIN.dx  # held within a cell of the wall plane
 
 
 def test_collider_stops_rigid_body_but_lets_fluid_through():
@@ -252,11 +252,14 @@ def test_elastic_block_falls_and_stays_finite():
     layout, state = sb.build()
     s = MPMSolver(layout, CONFIG, num_envs=1)
     s.reset([state])
+    heights = []
     for _ in range(80):
         s.step()
+        heights.append(s.body_state()["position"][0, k, 1])
     assert not s.unstable[0]
-    pos = s.body_state()["position"][0, k]
-    assert pos[1] < 0.3  # fell to the floor
+    lowest = int(np.argmin(heights))
+    assert heights[lowest] < 0.2  # fell to the floor ...
+    assert max(heights[lowest:]) > heights[lowest] + 0.01  # ... and bounced: it is elastic
     p = s.particles(0)
     extent = p["x"].max(0) - p["x"].min(0)
     assert 0.15 < extent[0] < 0.3 and extent[1] < 0.15  # still a block, not a puddle

@@ -37,9 +37,11 @@ class Domain:
         ``"open"`` (no wall: fluid that crosses the face is removed, solids are held inside).
         A single string applies to every face.
     boundary_cells:
-        Thickness of the boundary layer in cells (at least 2, which keeps every particle's
-        interpolation stencil inside the grid). The walls' inner faces lie at
-        ``boundary_cells * dx`` from the domain faces.
+        Thickness of the boundary layer in cells (at least 3). The walls' inner faces lie at
+        ``boundary_cells * dx`` from the domain faces: grid nodes on or beyond them get the
+        face's condition, and particles are held at most one cell beyond them (a safety net
+        that keeps every interpolation stencil inside the grid; the grid condition is what
+        stops the material, so particles do not pile up on the plane).
     """
 
     size: tuple
@@ -70,8 +72,8 @@ class Domain:
             if face not in BOUNDARY_TYPES:
                 raise ValueError(f"unknown boundary type {face!r}; valid: {BOUNDARY_TYPES}")
         object.__setattr__(self, "boundary", faces)
-        if int(self.boundary_cells) != self.boundary_cells or self.boundary_cells < 2:
-            raise ValueError(f"Domain.boundary_cells must be an integer >= 2, got {self.boundary_cells!r}")
+        if int(self.boundary_cells) != self.boundary_cells or self.boundary_cells < 3:
+            raise ValueError(f"Domain.boundary_cells must be an integer >= 3, got {self.boundary_cells!r}")
         if min(self.res) <= 2 * self.boundary_cells + 1:
             raise ValueError(f"grid {self.res} is too small for {self.boundary_cells} boundary cells")
 
@@ -86,13 +88,22 @@ class Domain:
 
     @property
     def interior_lo(self) -> tuple:
-        """Lowest coordinate a particle may take on each axis (m): the inner face of the walls."""
+        """The walls' inner faces on each axis (m): where material is stopped."""
         return tuple(self.boundary_cells * self.dx for _ in self.size)
 
     @property
     def interior_hi(self) -> tuple:
-        """Highest coordinate a particle may take on each axis (m)."""
+        """The upper walls' inner faces (m)."""
         return tuple((r - self.boundary_cells) * self.dx for r in self.res)
+
+    @property
+    def hold_lo(self) -> tuple:
+        """Particles are never let below this (m): one cell beyond the wall plane."""
+        return tuple((self.boundary_cells - 1) * self.dx for _ in self.size)
+
+    @property
+    def hold_hi(self) -> tuple:
+        return tuple((r - self.boundary_cells + 1) * self.dx for r in self.res)
 
 
 @dataclass(frozen=True)

@@ -87,8 +87,25 @@ def make_shape(kind: str, **params):
     return cls(**params)
 
 
+def lattice(lo, hi, counts, rng: np.random.Generator | None = None, jitter: float = 0.0) -> np.ndarray:
+    """``prod(counts)`` points filling the box ``[lo, hi]`` (m), one per cell of a
+    ``counts``-cell lattice: the cell centres, displaced uniformly by up to ``jitter / 2`` of a
+    cell per axis when ``rng`` is given."""
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    counts = np.asarray(counts, dtype=np.int64)
+    if lo.shape != hi.shape or counts.shape != lo.shape or np.any(hi <= lo) or np.any(counts < 1):
+        raise ValueError(f"bad lattice box lo={lo.tolist()} hi={hi.tolist()} counts={counts.tolist()}")
+    cell = (hi - lo) / counts
+    axes = [lo[a] + (np.arange(counts[a]) + 0.5) * cell[a] for a in range(len(lo))]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(lo))
+    if rng is not None and jitter > 0:
+        pts = pts + (rng.random(pts.shape) - 0.5) * jitter * cell
+    return pts
+
+
 def jittered_lattice(lo, hi, spacing: float, rng: np.random.Generator | None = None, jitter: float = 1.0):
-    """Points filling the box ``[lo, hi]`` at one per ``spacing``-sized cell.
+    """Points filling the box ``[lo, hi]`` at one per ``spacing``-sized cell (see :func:`lattice`).
 
     Parameters
     ----------
@@ -108,12 +125,7 @@ def jittered_lattice(lo, hi, spacing: float, rng: np.random.Generator | None = N
     if not spacing > 0:
         raise ValueError(f"spacing must be positive, got {spacing!r}")
     counts = np.maximum(np.floor((hi - lo) / spacing + 1e-9).astype(int), 1)
-    axes = [lo[d] + (np.arange(counts[d]) + 0.5) * (hi[d] - lo[d]) / counts[d] for d in range(len(lo))]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(lo))
-    if rng is not None and jitter > 0:
-        cell = (hi - lo) / counts
-        pts = pts + (rng.random(pts.shape) - 0.5) * jitter * cell
-    return pts
+    return lattice(lo, hi, counts, rng, jitter)
 
 
 def sample_shape(shape, center, spacing: float, dim: int, rng: np.random.Generator | None = None,

@@ -13,7 +13,15 @@ rigid motion of the body:
   APIC matrix.
 
 So linear and angular momentum of each body are preserved by the projection and no elastic
-stress can build up (the authors' code projects positions only). Bodies that a material-aware
+stress can build up (the authors' code projects positions only).
+
+Rigid particles carry no elastic stress but do answer volume change with the fluid's pressure
+(their J follows the grid's velocity divergence before the projection): fluid pushing into a
+body compresses its particles, whose pressure pushes it back out. Without this, fluid seeps
+into shape-matched bodies through the shared grid nodes (measured: 40-60 fluid particles inside
+a floating 512-particle box after 1.5 s, drafts 16-41% too deep); with it, none, and floating
+drafts agree with Archimedes within a third of a cell (``recipes/validate_physics.py
+case=flotation``). Bodies that a material-aware
 collider touches are then moved out of it as a whole and lose their inward velocity.
 Soft (elastic) bodies are only tracked: the same statistics, no projection.
 """

@@ -22,7 +22,8 @@ MASS_EPS = 1e-12  # kg: below this a sample node counts as empty
 
 @ti.data_oriented
 class VelocitySampler:
-    def __init__(self, layout: SceneLayout, num_envs: int, particles, sample_res: Optional[Sequence[int]] = None):
+    def __init__(self, layout: SceneLayout, num_envs: int, particles, sample_res: Optional[Sequence[int]] = None,
+                 env_stride: int = 1):
         dom = layout.domain
         self.dim = d = dom.dim
         self.res = tuple(int(r) for r in (sample_res if sample_res is not None else dom.res))
@@ -30,6 +31,7 @@ class VelocitySampler:
             raise ValueError(f"sample_res must have {d} positive entries, got {sample_res!r}")
         self.h = tuple(s / r for s, r in zip(dom.size, self.res))  # m per sample cell
         self.num_envs = num_envs
+        self.env_stride = env_stride
         self.p = particles
         self.capacity = layout.capacity
         self.mom = ti.Vector.field(d, ti.f32, shape=(num_envs,) + self.res)
@@ -80,15 +82,17 @@ class VelocitySampler:
     @ti.kernel
     def _sample_env_parallel(self, out: ti.types.ndarray(dtype=ti.f32)):
         ti.loop_config(block_dim=1)
-        for b in range(self.num_envs):
-            for node in ti.grouped(ti.ndrange(*self.res)):
-                self.mom[b, node] = ti.Vector.zero(ti.f32, self.dim)
-                self.mass[b, node] = 0.0
-            for p in range(self.capacity):
-                if self.p.active[b, p] and self.p.mat[b, p] != int(Material.DRIVER):
-                    self._splat(b, p, False)
-            for node in ti.grouped(ti.ndrange(*self.res)):
-                self._write(b, node, out)
+        for i in range(self.num_envs * self.env_stride):  # see solver.env_loop_stride
+            if i % self.env_stride == 0:
+                b = i // self.env_stride
+                for node in ti.grouped(ti.ndrange(*self.res)):
+                    self.mom[b, node] = ti.Vector.zero(ti.f32, self.dim)
+                    self.mass[b, node] = 0.0
+                for p in range(self.capacity):
+                    if self.p.active[b, p] and self.p.mat[b, p] != int(Material.DRIVER):
+                        self._splat(b, p, False)
+                for node in ti.grouped(ti.ndrange(*self.res)):
+                    self._write(b, node, out)
 
     @ti.kernel
     def _clear(self):

@@ -39,7 +39,16 @@ from .walls import MovingWalls
 
 FACE_CODES = {"slip": 0, "sticky": 1, "open": 2}
 SLIP, STICKY, OPEN = 0, 1, 2
+ENV_LOOP_MIN_ITERATIONS = 2048
 J_MIN = 0.05  # floor on the fluid volume ratio: keeps the pressure finite under extreme compression
+
+
+def env_loop_stride(num_envs: int) -> int:
+    """Taichi's CPU thread pool runs a parallel loop on one thread unless it has more than
+    about 600 chunks (measured with Taichi 1.7.4: 8 envs of work ran at 1.0 core, padded to 2048
+    iterations at 1.95 cores). Env-parallel loops therefore run ``num_envs * stride`` iterations
+    and work on every ``stride``-th one."""
+    return max(1, -(-ENV_LOOP_MIN_ITERATIONS // num_envs))
 
 
 def _is_bad(x):
@@ -88,6 +97,7 @@ class MPMSolver:
         if self.schedule == "auto":
             self.schedule = "particle_parallel" if runtime.is_gpu else "env_parallel"
         self.arch, self.threads = runtime.arch, runtime.threads
+        self.env_stride = env_loop_stride(self.num_envs)
 
         self.p = Particles(layout, self.num_envs)
         self.colliders = Colliders(layout)
@@ -95,7 +105,7 @@ class MPMSolver:
         self.drivers = Drivers(layout, self.num_envs, self.dt, self.p)
         self.spouts = Spouts(layout, self.num_envs, self.dt, self.substeps, self.p)
         self.bodies = RigidBodies(layout, self.num_envs, self.p, self.colliders)
-        self.sampler = VelocitySampler(layout, self.num_envs, self.p, sample_res)
+        self.sampler = VelocitySampler(layout, self.num_envs, self.p, sample_res, self.env_stride)
         self.renderer = Renderer(layout, self.num_envs, self.p, self.walls)
         self.gv = ti.Vector.field(d, ti.f32, shape=(self.num_envs,) + self.res)
         self.gm = ti.field(ti.f32, shape=(self.num_envs,) + self.res)
@@ -108,7 +118,7 @@ class MPMSolver:
         self.stress_factor = -self.dt * 4.0 * self.inv_dx**2
         self.bound = dom.boundary_cells
         self.faces = [FACE_CODES[f] for f in dom.boundary]
-        self.face_limits = list(zip(dom.interior_lo, dom.interior_hi))
+        self.face_limits = list(zip(dom.hold_lo, dom.hold_hi))
         self.fluid_region = layout.fluid_region
         self.has_fluid_region = layout.fluid_region is not None
         self.n_body_particles = layout.n_body_particles
@@ -154,6 +164,12 @@ class MPMSolver:
         if mat == int(Material.FLUID):
             tau = fluid_kirchhoff_stress(self.p.J[b, p], self.bulk_modulus, self.viscosity, c, self.dim)
             affine += self.stress_factor * self.p.vol[b, p] * tau
+        elif mat == int(Material.RIGID):
+            # Rigid particles answer volume change with the fluid's pressure (see rigid.py):
+            # without it fluid seeps into bodies, which then float too deep.
+            j = self.p.J[b, p]
+            tau = self.bulk_modulus * j * (j - 1.0) * ti.Matrix.identity(ti.f32, self.dim)
+            affine += self.stress_factor * self.p.vol[b, p] * tau
         if ti.static(self.has_elastic):
             if mat == int(Material.ELASTIC):
                 tau = fixed_corotated_kirchhoff_stress(self.p.F[b, p], self.mu, self.lam)
@@ -183,12 +199,12 @@ class MPMSolver:
             for a in ti.static(range(self.dim)):
                 lo_face = ti.static(self.faces[2 * a])
                 hi_face = ti.static(self.faces[2 * a + 1])
-                if node[a] < self.bound:
+                if node[a] <= self.bound:
                     if ti.static(lo_face == SLIP):
                         v[a] = ti.max(v[a], 0.0)
                     elif ti.static(lo_face == STICKY):
                         v = ti.Vector.zero(ti.f32, self.dim)
-                if node[a] > self.res[a] - self.bound:
+                if node[a] >= self.res[a] - self.bound:
                     if ti.static(hi_face == SLIP):
                         v[a] = ti.min(v[a], 0.0)
                     elif ti.static(hi_face == STICKY):
@@ -214,7 +230,7 @@ class MPMSolver:
             s1 += weight * g.outer_product(ti.cast(off, ti.f32))
         c = 4.0 * self.inv_dx * (s1 - v.outer_product(fx))
         x += self.dt * v
-        if mat == int(Material.FLUID):
+        if mat == int(Material.FLUID) or mat == int(Material.RIGID):
             j = self.p.J[b, p] * (1.0 + self.dt * c.trace())
             if ti.static(not self.tension):
                 j = ti.min(j, 1.0)
@@ -291,11 +307,13 @@ class MPMSolver:
     @ti.kernel
     def _advance_env_parallel(self):
         ti.loop_config(block_dim=1)
-        for b in range(self.num_envs):
-            if self.unstable_flag[b] == 0:
-                for s in range(self.substeps):
-                    self._substep_env(b, s)
-                self.spouts.settle(b)
+        for i in range(self.num_envs * self.env_stride):
+            if i % self.env_stride == 0:
+                b = i // self.env_stride
+                if self.unstable_flag[b] == 0:
+                    for s in range(self.substeps):
+                        self._substep_env(b, s)
+                    self.spouts.settle(b)
 
     # ---------------------------------------------------------------------------------------
     # schedule 2: one launch per phase, parallel over all envs' particles (GPU)

@@ -15,6 +15,8 @@ class MovingWalls:
 
     def __init__(self, layout: SceneLayout, num_envs: int, dt: float):
         self.params = layout.walls
+        # particles are held at most one cell inside the solid; the grid condition stops them
+        self.hold = layout.domain.dx
         self.n = len(self.params)
         self.dt = dt
         shape = (num_envs, max(self.n, 1))
@@ -41,10 +43,10 @@ class MovingWalls:
         for w in ti.static(range(self.n)):
             a = ti.static(self.params[w].axis)
             if ti.static(self.params[w].side == "lower"):
-                if x[a] < self.position[b, w]:
+                if x[a] <= self.position[b, w]:
                     v[a] = ti.max(v[a], self.velocity[b, w])
             else:
-                if x[a] > self.position[b, w]:
+                if x[a] >= self.position[b, w]:
                     v[a] = ti.min(v[a], self.velocity[b, w])
 
     @ti.func
@@ -52,12 +54,12 @@ class MovingWalls:
         for w in ti.static(range(self.n)):
             a = ti.static(self.params[w].axis)
             if ti.static(self.params[w].side == "lower"):
-                if x[a] < self.position[b, w]:
-                    x[a] = self.position[b, w]
+                if x[a] < self.position[b, w] - self.hold:
+                    x[a] = self.position[b, w] - self.hold
                     v[a] = ti.max(v[a], self.velocity[b, w])
             else:
-                if x[a] > self.position[b, w]:
-                    x[a] = self.position[b, w]
+                if x[a] > self.position[b, w] + self.hold:
+                    x[a] = self.position[b, w] + self.hold
                     v[a] = ti.min(v[a], self.velocity[b, w])
 
     @ti.kernel

@@ -1,0 +1,25 @@
+# Simulator throughput benchmark: python recipes/benchmark.py scene=paper2d num_envs=8 steps=50 out=bench.json
+defaults:
+  - _self_
+  - override hydra/job_logging: stdout  # log to the console only: no benchmark.log file
+
+scene: paper2d        # one of fsc_torchrl.sim.scenes.SCENES: paper2d, paper3d, small2d
+num_envs: 1           # envs simulated together in one solver
+steps: 50             # timed control steps (each = all substeps of the scene)
+warmup_steps: null    # untimed steps after the compile step; null: automatic (scenes with a spout:
+                      # until the active fluid count stops growing; others: 3)
+max_warmup_steps: 400 # cap on the automatic warm-up
+out: null             # optional JSON path (relative to the current directory)
+arch: cpu             # cpu | cuda | gpu | auto
+threads: null         # CPU worker threads; null: all cores available to the process
+schedule: auto        # auto | env_parallel | particle_parallel
+seed: 0               # initial states and spoon actions
+quality: null         # override the scene's resolution factor (null: the scene's own)
+fast_compile: false   # Taichi without advanced optimisations (faster compile, slower kernels; tests)
+
+hydra:
+  run:
+    dir: outputs/benchmark/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  output_subdir: null # no .hydra/ config dump
+  job:
+    chdir: false      # keep the caller's working directory (relative `out` paths)

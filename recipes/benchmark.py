@@ -1,0 +1,193 @@
+"""Simulator throughput of a named scene.
+
+    python recipes/benchmark.py scene=paper2d num_envs=8 steps=50 out=bench.json
+
+Prints one JSON object (and writes it to ``out`` if given)::
+
+    {"scene", "num_envs", "substeps_per_step", "particles_per_env", "grid", "ms_per_step",
+     "env_steps_per_s", "arch", "threads", ...extras}
+
+A step is one control step of the whole batch (all its substeps). ``ms_per_step`` is the mean
+wall time of the timed steps, ``env_steps_per_s = num_envs * 1000 / ms_per_step``. The first
+step (kernel compilation, or loading it from Taichi's offline cache) and the warm-up steps are
+not timed. Scenes with a driver (the spoon) get a new random action in [-1, 1]^3 every step, as
+a policy would send; scenes with a spout are warmed up until the pool has filled (the number of
+active fluid particles stops growing), then timed. See conf/benchmark.yaml for the keys.
+
+``particles_per_env`` is the particle capacity per env (bodies, drivers, fluid and the spout's
+pool); ``active_particles_per_env`` the mean number simulated when timing started. Extras:
+``ms_per_step_median``/``_min`` over the timed steps, ``ms_per_env_step``, ``schedule``,
+``cpu_per_wall`` (CPU time of the process over wall time: the number of busy threads, 1.0 when
+the work ran serially), ``warmup_steps``, ``compile_s`` (the first step), ``unstable_envs`` and,
+for spout scenes, ``active_fluid_per_env`` and ``pool_per_env``.
+"""
+
+import json
+import math
+import os
+import resource
+import statistics
+import sys
+import time
+
+import hydra
+import numpy as np
+import taichi as ti
+from omegaconf import DictConfig
+
+from fsc_torchrl.sim import MPMSolver, init_taichi
+from fsc_torchrl.sim.materials import Material
+from fsc_torchrl.sim.scenes import SCENES, get_scene
+
+REQUIRED_KEYS = ("scene", "num_envs", "substeps_per_step", "particles_per_env", "grid", "ms_per_step",
+                 "env_steps_per_s", "arch", "threads")
+DEFAULT_WARMUP = 3  # untimed steps after the compile step, scenes without a spout
+PLATEAU_PATIENCE = 10  # spout scenes: warm-up ends after this many steps without a new maximum
+
+
+def active_fluid(solver: MPMSolver) -> np.ndarray:
+    """Active fluid particles per env."""
+    counts = []
+    for b in range(solver.num_envs):
+        p = solver.particles(b)
+        counts.append(int(np.sum(p["active"] & (p["mat"] == int(Material.FLUID)))))
+    return np.array(counts)
+
+
+class Stepper:
+    """One control step with the commands a task would send (random spoon actions, the spout's
+    pose)."""
+
+    def __init__(self, spec, solver: MPMSolver, seed: int):
+        self.spec, self.solver = spec, solver
+        self.rng = np.random.default_rng([seed, 1])
+        self.spout = spec.spout_commands(solver.num_envs) if spec.has_spout else None
+
+    def __call__(self) -> None:
+        if self.spec.has_driver:
+            lin, ang = self.spec.driver_commands(self.rng.uniform(-1.0, 1.0, (self.solver.num_envs, 3)))
+            self.solver.set_driver_commands(lin, ang)
+        if self.spout is not None:
+            self.solver.set_spout_commands(*self.spout)
+        self.solver.step()
+
+
+def warm_up(spec, solver: MPMSolver, step, warmup_steps, max_steps: int) -> tuple:
+    """Run the untimed warm-up; returns ``(steps run, active fluid per env or None)``."""
+    if not spec.has_spout:
+        n = DEFAULT_WARMUP if warmup_steps is None else int(warmup_steps)
+        for _ in range(n):
+            step()
+        return n, None
+    pool = solver.capacity - solver.layout.free_start
+    if warmup_steps is not None:
+        for _ in range(int(warmup_steps)):
+            step()
+        return int(warmup_steps), active_fluid(solver)
+    best, since_best, n = -1, 0, 0
+    counts = active_fluid(solver)
+    while n < max_steps:
+        step()
+        n += 1
+        counts = active_fluid(solver)
+        total = int(counts.sum())
+        if np.all(counts >= pool):  # every pool is empty: nothing left to emit
+            break
+        if total > best:
+            best, since_best = total, 0
+        else:
+            since_best += 1
+            if since_best >= PLATEAU_PATIENCE:  # emission balanced by recycling
+                break
+    return n, counts
+
+
+def run(cfg: DictConfig) -> dict:
+    if cfg.scene not in SCENES:
+        raise ValueError(f"unknown scene {cfg.scene!r}; valid: {sorted(SCENES)}")
+    if int(cfg.num_envs) < 1 or int(cfg.steps) < 1:
+        raise ValueError("num_envs and steps must be >= 1")
+    spec = get_scene(cfg.scene)
+    if cfg.get("quality") is not None:
+        spec = spec.with_quality(float(cfg.quality))
+    init_taichi(cfg.arch, threads=cfg.threads, fast_compile=bool(cfg.get("fast_compile", False)))
+
+    rng = np.random.default_rng(int(cfg.seed))
+    built = [spec.build(rng) for _ in range(int(cfg.num_envs))]
+    layout = built[0][0]
+    config = spec.solver_config(cfg.schedule)
+    solver = MPMSolver(layout, config, num_envs=int(cfg.num_envs))
+    solver.reset([s for _, s in built])
+    step = Stepper(spec, solver, int(cfg.seed))
+
+    t0 = time.perf_counter()
+    step()
+    ti.sync()
+    compile_s = time.perf_counter() - t0
+    n_warm, counts = warm_up(spec, solver, step, cfg.warmup_steps, int(cfg.max_warmup_steps))
+    ti.sync()
+
+    times = []
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
+    t_start = time.perf_counter()
+    for _ in range(int(cfg.steps)):
+        t = time.perf_counter()
+        step()
+        ti.sync()
+        times.append(time.perf_counter() - t)
+    total = time.perf_counter() - t_start
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    cpu_s = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    ms = 1000.0 * total / int(cfg.steps)
+    info = solver.describe()
+    result = {
+        "scene": cfg.scene,
+        "num_envs": int(cfg.num_envs),
+        "substeps_per_step": int(config.substeps),
+        "particles_per_env": int(layout.capacity),
+        "grid": list(info["grid"]),
+        "ms_per_step": round(ms, 3),
+        "env_steps_per_s": round(int(cfg.num_envs) * 1000.0 / ms, 2),
+        "arch": info["arch"],
+        "threads": info["threads"],
+        # extras
+        "ms_per_step_median": round(1000.0 * statistics.median(times), 3),
+        "ms_per_step_min": round(1000.0 * min(times), 3),
+        "ms_per_env_step": round(ms / int(cfg.num_envs), 3),
+        "schedule": info["schedule"],
+        "cpu_per_wall": round(cpu_s / total, 2),  # busy threads on average (CPU): 1.0 = serial
+        "dt": config.dt,
+        "quality": spec.quality,
+        "steps": int(cfg.steps),
+        "warmup_steps": n_warm,
+        "compile_s": round(compile_s, 3),
+        "unstable_envs": int(solver.unstable.sum()),
+        "fast_compile": bool(cfg.get("fast_compile", False)),
+    }
+    if counts is not None:
+        result["active_fluid_per_env"] = [int(c) for c in counts]
+        result["pool_per_env"] = int(solver.capacity - layout.free_start)
+        result["active_particles_per_env"] = int(round(float(np.mean(counts)))) + layout.free_start
+    else:
+        result["active_particles_per_env"] = int(round(float(np.mean(
+            [np.sum(solver.particles(b)["active"]) for b in range(solver.num_envs)]))))
+    if not math.isfinite(ms):
+        raise RuntimeError("timing failed")
+    assert set(REQUIRED_KEYS) <= set(result)
+    return result
+
+
+@hydra.main(version_base=None, config_path="../conf", config_name="benchmark")
+def main(cfg: DictConfig) -> None:
+    result = run(cfg)
+    text = json.dumps(result)
+    print(text, flush=True)
+    if cfg.out:
+        out = os.path.abspath(str(cfg.out))
+        os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+        with open(out, "w") as f:
+            f.write(json.dumps(result, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

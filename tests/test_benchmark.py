@@ -1,0 +1,122 @@
+"""Named scenes match their specification; the benchmark recipe runs end to end."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fsc_torchrl.sim.materials import Material
+from fsc_torchrl.sim.scenes import SCENES, SpoonGeometry, get_scene, make_scene, spoon_points
+
+REPO = Path(__file__).resolve().parents[1]
+KEYS = {"scene", "num_envs", "substeps_per_step", "particles_per_env", "grid", "ms_per_step", "env_steps_per_s",
+        "arch", "threads"}
+
+
+def _counts(layout, state):
+    fluid = int(np.sum(state.active & (state.material == int(Material.FLUID))))
+    return fluid, [b.n_particles for b in layout.bodies], [d.n_particles for d in layout.drivers]
+
+
+def _cfl(layout, config):
+    return layout.fluid.sound_speed * config.dt / layout.domain.dx
+
+
+def test_paper2d_matches_the_authors_scene():
+    layout, state, config = make_scene("paper2d", seed=0)
+    assert layout.domain.res == (128, 128)
+    fluid, balls, drivers = _counts(layout, state)
+    assert abs(fluid - 24000) <= 0.05 * 24000
+    assert len(balls) == 5 and all(abs(n - 200) <= 0.2 * 200 for n in balls)
+    assert len(drivers) == 1 and abs(drivers[0] - 1536) <= 0.15 * 1536
+    assert config.dt == pytest.approx(2e-4) and config.substeps == 40
+    assert config.gravity == (0.0, -60.0) and config.max_grid_speed == 10.0
+    assert _cfl(layout, config) <= 0.6
+    # balls at (0.2 + 0.15 k, 0.33), density 1.8: mass = density * area
+    for k, (off, body) in enumerate(zip(layout.body_offsets, layout.bodies)):
+        x = state.x[off:off + body.n_particles]
+        assert np.allclose(x.mean(axis=0), (0.2 + 0.15 * k, 0.33), atol=1e-4)
+        assert state.mass[off:off + body.n_particles].sum() == pytest.approx(1.8 * math.pi * 0.02**2, rel=1e-4)
+    # spoon starts at (p, 0.94), p in [0.05, 0.6], moving down at 3
+    assert 0.05 <= state.driver_center[0, 0] <= 0.6 and state.driver_center[0, 1] == pytest.approx(0.94)
+    assert np.allclose(state.driver_velocity[0], (0.0, -3.0))
+    # the two slabs move horizontally at |a| <= 2
+    v = state.v[layout.free_start:][state.active[layout.free_start:]]
+    assert np.all(v[:, 1] == 0) and np.all(np.abs(v[:, 0]) <= 2.0)
+
+
+def test_small2d_is_a_quarter_of_paper2d():
+    layout, state, config = make_scene("small2d", seed=0)
+    assert layout.domain.res == (64, 64)
+    fluid, balls, drivers = _counts(layout, state)
+    assert abs(fluid - 6000) <= 0.05 * 6000
+    assert 5500 <= state.active.sum() <= 7000
+    assert len(balls) == 5 and all(abs(n - 50) <= 0.2 * 50 for n in balls)
+    assert abs(drivers[0] - 384) <= 0.15 * 384
+    assert config.dt * config.substeps == pytest.approx(make_scene("paper2d")[2].control_dt)
+    assert _cfl(layout, config) <= 0.6
+
+
+def test_paper3d_layout():
+    layout, state, config = make_scene("paper3d", seed=0)
+    assert layout.domain.res == (80, 48, 32)
+    assert len(layout.bodies) == 2 and all(abs(b.n_particles - 700) <= 0.1 * 700 for b in layout.bodies)
+    assert layout.capacity - layout.free_start >= 20000  # room for the whole pool
+    assert not state.active[layout.free_start:].any()  # the pool starts empty
+    assert len(layout.spouts) == 1 and layout.spouts[0].spacing == pytest.approx(0.01)
+    assert layout.fluid_region == ((0.04, 0.04, 0.17), (1.56, 0.92, 0.47))
+    assert np.allclose(state.spout_direction[0], (math.cos(1.5), math.sin(1.5), 0.0), atol=1e-6)
+    assert state.spout_speed[0] == pytest.approx(20.0) and state.spout_radius[0] == pytest.approx(0.06)
+    assert config.dt == pytest.approx(2e-4) and config.substeps == 20
+    assert _cfl(layout, config) <= 0.6
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_every_seed_gives_the_same_layout(name):
+    l0, s0, _ = make_scene(name, seed=0)
+    l1, s1, _ = make_scene(name, seed=1)
+    assert l0 == l1
+    if get_scene(name).has_driver:
+        assert not np.allclose(s0.x, s1.x)
+
+
+def test_unknown_scene_lists_the_valid_names():
+    with pytest.raises(ValueError, match="paper2d.*paper3d.*small2d"):
+        make_scene("paper4d", seed=0)
+
+
+def test_spoon_points_fill_the_u_and_leave_the_cavity_empty():
+    geom = SpoonGeometry()
+    pts = spoon_points(1536)
+    assert abs(len(pts) - 1536) <= 0.02 * 1536
+    (clo, chi) = geom.cavity
+    inside = np.all((pts > np.array(clo) + 1e-9) & (pts < np.array(chi) - 1e-9), axis=1)
+    assert not inside.any()
+    L, W, D, t = geom.handle_length, geom.cavity_width, geom.cavity_depth, geom.thickness
+    assert pts[:, 0].min() >= 0 and pts[:, 0].max() <= L + W + 2 * t
+    assert pts[:, 1].max() <= 0 and pts[:, 1].min() >= -(D + t)
+    assert geom.area == pytest.approx(t * (L + W + 2 * (D + t)))
+    # all four pieces are populated, including the handle, which starts at the origin
+    assert np.sum(pts[:, 0] < L) > 0.1 * len(pts)
+
+
+def test_benchmark_recipe_end_to_end(tmp_path):
+    cmd = [sys.executable, str(REPO / "recipes" / "benchmark.py"), "scene=small2d", "num_envs=2", "steps=2",
+           "warmup_steps=1", "fast_compile=true", "out=bench/small2d.json"]
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    printed = json.loads(proc.stdout.strip().splitlines()[-1])
+    written = json.loads((tmp_path / "bench" / "small2d.json").read_text())
+    assert printed == written
+    assert KEYS <= set(printed)
+    assert printed["scene"] == "small2d" and printed["num_envs"] == 2 and printed["substeps_per_step"] == 20
+    assert printed["grid"] == [64, 64] and printed["particles_per_env"] > 5000
+    assert printed["ms_per_step"] > 0 and printed["env_steps_per_s"] > 0
+    assert printed["arch"] == "cpu" and printed["threads"] >= 1 and printed["unstable_envs"] == 0
+    assert not (tmp_path / ".hydra").exists() and not list(tmp_path.rglob("*.log"))  # Hydra did not litter
