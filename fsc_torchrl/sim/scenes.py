@@ -169,8 +169,39 @@ def _scaled_int(base: float, factor: float, name: str) -> int:
     return int(round(v))
 
 
+class _SceneSpec:
+    """What the scene specs share: time stepping and materials scaled by ``quality``."""
+
+    @property
+    def dt(self) -> float:
+        return self.base_dt / self.quality
+
+    @property
+    def substeps(self) -> int:
+        return _scaled_int(self.base_substeps, self.quality, "substeps")
+
+    @property
+    def fluid(self) -> FluidMaterial:
+        return FluidMaterial(density=self.fluid_density, bulk_modulus=self.bulk_modulus)
+
+    def solver_config(self, schedule: str = "auto", **overrides) -> SolverConfig:
+        gravity = (0.0, -self.gravity) + (0.0,) * (self.dim - 2)
+        kw = dict(dt=self.dt, substeps=self.substeps, gravity=gravity, max_grid_speed=self.max_grid_speed,
+                  schedule=schedule)
+        kw.update(overrides)
+        return SolverConfig(**kw)
+
+    def with_quality(self, quality: float):
+        return replace(self, quality=quality)
+
+    def make(self, rng: Optional[np.random.Generator] = None, schedule: str = "auto") -> tuple:
+        """``(layout, state, solver_config)``."""
+        layout, state = self.build(rng)
+        return layout, state, self.solver_config(schedule)
+
+
 @dataclass(frozen=True)
-class ScoopScene:
+class ScoopScene(_SceneSpec):
     """The authors' 2D scoop scene: a fluid pool in two horizontal slabs with balls between them
     and a kinematic U-shaped spoon (the agent) dropping in from the top.
 
@@ -219,13 +250,6 @@ class ScoopScene:
     def dx(self) -> float:
         return self.size / self.res
 
-    @property
-    def dt(self) -> float:
-        return self.base_dt / self.quality
-
-    @property
-    def substeps(self) -> int:
-        return _scaled_int(self.base_substeps, self.quality, "substeps")
 
     @property
     def n_fluid(self) -> int:
@@ -243,18 +267,7 @@ class ScoopScene:
     def domain(self) -> Domain:
         return Domain((self.size, self.size), dx=self.dx)
 
-    @property
-    def fluid(self) -> FluidMaterial:
-        return FluidMaterial(density=self.fluid_density, bulk_modulus=self.bulk_modulus)
 
-    def solver_config(self, schedule: str = "auto", **overrides) -> SolverConfig:
-        kw = dict(dt=self.dt, substeps=self.substeps, gravity=(0.0, -self.gravity),
-                  max_grid_speed=self.max_grid_speed, schedule=schedule)
-        kw.update(overrides)
-        return SolverConfig(**kw)
-
-    def with_quality(self, quality: float) -> "ScoopScene":
-        return replace(self, quality=quality)
 
     # -- actions -------------------------------------------------------------------------------
     def driver_commands(self, action) -> tuple:
@@ -290,14 +303,10 @@ class ScoopScene:
                       spacing=math.sqrt(self.spoon.area / len(rest)))
         return sb.build()
 
-    def make(self, rng: Optional[np.random.Generator] = None, schedule: str = "auto") -> tuple:
-        """``(layout, state, solver_config)``."""
-        layout, state = self.build(rng)
-        return layout, state, self.solver_config(schedule)
 
 
 @dataclass(frozen=True)
-class BalanceScene:
+class BalanceScene(_SceneSpec):
     """The authors' 3D balance scene: a spout under two heavy balls in a thin slab of fluid
     region; the spout fills a pool of reserved fluid particles, fluid leaving the region is
     recycled into the pool.
@@ -336,13 +345,6 @@ class BalanceScene:
     def dx(self) -> float:
         return self.base_dx / self.quality
 
-    @property
-    def dt(self) -> float:
-        return self.base_dt / self.quality
-
-    @property
-    def substeps(self) -> int:
-        return _scaled_int(self.base_substeps, self.quality, "substeps")
 
     @property
     def n_pool(self) -> int:
@@ -356,22 +358,11 @@ class BalanceScene:
     def domain(self) -> Domain:
         return Domain(self.size, dx=self.dx)
 
-    @property
-    def fluid(self) -> FluidMaterial:
-        return FluidMaterial(density=self.fluid_density, bulk_modulus=self.bulk_modulus)
 
     @property
     def spout_direction(self) -> tuple:
         return (math.cos(self.spout_angle), math.sin(self.spout_angle), 0.0)
 
-    def solver_config(self, schedule: str = "auto", **overrides) -> SolverConfig:
-        kw = dict(dt=self.dt, substeps=self.substeps, gravity=(0.0, -self.gravity, 0.0),
-                  max_grid_speed=self.max_grid_speed, schedule=schedule)
-        kw.update(overrides)
-        return SolverConfig(**kw)
-
-    def with_quality(self, quality: float) -> "BalanceScene":
-        return replace(self, quality=quality)
 
     def spout_commands(self, num_envs: int) -> tuple:
         """The reset pose of the spout for every env, as :meth:`MPMSolver.set_spout_commands`
@@ -393,9 +384,6 @@ class BalanceScene:
         sb.set_fluid_region(*self.fluid_region)
         return sb.build()
 
-    def make(self, rng: Optional[np.random.Generator] = None, schedule: str = "auto") -> tuple:
-        layout, state = self.build(rng)
-        return layout, state, self.solver_config(schedule)
 
 
 SCENES = {

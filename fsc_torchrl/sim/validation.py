@@ -90,6 +90,22 @@ def bulk_modulus_for(sound_speed: float, density: float) -> float:
     return density * sound_speed**2
 
 
+BOUNDARY_CELLS = 3  #: wall thickness of every validation tank (cells)
+
+
+def _tank(dim: int, dx: float, width_m: float, height_m: float, sound_speed_m_s: float, density_kg_m3: float,
+          viscosity_pa_s: float) -> tuple:
+    """``(domain, fluid)``: a slip-walled tank whose interior is ``width_m`` wide (also along z
+    in 3D) and ``height_m`` high, and water-like fluid of the given speed of sound."""
+    n_w = int(round(width_m / dx)) + 2 * BOUNDARY_CELLS
+    n_h = int(round(height_m / dx)) + 2 * BOUNDARY_CELLS
+    size = (n_w * dx, n_h * dx) + ((n_w * dx,) if dim == 3 else ())
+    domain = Domain(size, dx=dx, boundary="slip", boundary_cells=BOUNDARY_CELLS)
+    fluid = FluidMaterial(density=density_kg_m3, bulk_modulus=bulk_modulus_for(sound_speed_m_s, density_kg_m3),
+                          viscosity=viscosity_pa_s)
+    return domain, fluid
+
+
 def kinetic_energy(p: dict, mat: int = FLUID) -> float:
     """Kinetic energy (J; J/m in 2D) of the active particles of material ``mat``."""
     sel = p["active"] & (p["mat"] == mat)
@@ -204,11 +220,7 @@ def dam_break(cells_per_a: int = 64, duration_s: float = 0.3, a_m: float = MARTI
     t_start = time.time()
     a, g, rho = float(a_m), float(gravity_m_s2), float(density_kg_m3)
     dx = a / int(cells_per_a)
-    bc = 3
-    nx = int(round(tank_length_a * cells_per_a)) + 2 * bc
-    ny = int(round(tank_height_a * cells_per_a)) + 2 * bc
-    domain = Domain((nx * dx, ny * dx), dx=dx, boundary="slip", boundary_cells=bc)
-    fluid = FluidMaterial(density=rho, bulk_modulus=bulk_modulus_for(sound_speed_m_s, rho), viscosity=viscosity_pa_s)
+    domain, fluid = _tank(2, dx, tank_length_a * a, tank_height_a * a, sound_speed_m_s, rho, viscosity_pa_s)
     builder = SceneBuilder(domain, fluid, rng=np.random.default_rng(seed))
     lo = np.array(domain.interior_lo)
     builder.add_fluid_box(lo, lo + np.array([a, 2.0 * a]))
@@ -323,12 +335,7 @@ def hydrostatic(cells_per_depth: int = 40, dim: int = 2, depth_m: float = 0.1, w
     t_start = time.time()
     g, rho = float(gravity_m_s2), float(density_kg_m3)
     dx = depth_m / int(cells_per_depth)
-    bc = 3
-    n_w = int(round(width_m / dx)) + 2 * bc
-    n_h = int(round(1.25 * depth_m / dx)) + 2 * bc
-    size = (n_w * dx, n_h * dx) + ((n_w * dx,) if dim == 3 else ())
-    domain = Domain(size, dx=dx, boundary="slip", boundary_cells=bc)
-    fluid = FluidMaterial(density=rho, bulk_modulus=bulk_modulus_for(sound_speed_m_s, rho), viscosity=viscosity_pa_s)
+    domain, fluid = _tank(dim, dx, width_m, 1.25 * depth_m, sound_speed_m_s, rho, viscosity_pa_s)
     builder = SceneBuilder(domain, fluid, rng=np.random.default_rng(seed))
     lo = np.array(domain.interior_lo)
     hi = lo + np.array([width_m, depth_m] + ([width_m] if dim == 3 else []))
@@ -484,14 +491,9 @@ def flotation_single_dim(dim: int = 2, density_ratios: Sequence[float] = (0.3, 0
     g, rho = float(gravity_m_s2), float(density_kg_m3)
     ratios = [float(r) for r in density_ratios]
     dx = size_m / int(cells_per_size)
-    bc = 3
     width = pool_width_size * size_m
     depth = pool_depth_size * size_m
-    n_w = int(round(width / dx)) + 2 * bc
-    n_h = int(round((pool_depth_size + 2.0) * size_m / dx)) + 2 * bc
-    size = (n_w * dx, n_h * dx) + ((n_w * dx,) if dim == 3 else ())
-    domain = Domain(size, dx=dx, boundary="slip", boundary_cells=bc)
-    fluid = FluidMaterial(density=rho, bulk_modulus=bulk_modulus_for(sound_speed_m_s, rho), viscosity=viscosity_pa_s)
+    domain, fluid = _tank(dim, dx, width, (pool_depth_size + 2.0) * size_m, sound_speed_m_s, rho, viscosity_pa_s)
     lo = np.array(domain.interior_lo)
     half = np.array([size_m, 0.5 * size_m] + ([size_m] if dim == 3 else []))  # half extents (m)
     pool = np.array([width, depth] + ([width] if dim == 3 else []))
@@ -668,14 +670,9 @@ def rigidity_single_dim(dim: int = 2, cells_per_size: int = 8, duration_s: float
     t_start = time.time()
     g, rho = float(gravity_m_s2), float(density_kg_m3)
     dx = size_m / int(cells_per_size)
-    bc = 3
     width = pool_width_size * size_m
     depth = pool_depth_size * size_m
-    n_w = int(round(width / dx)) + 2 * bc
-    n_h = int(round((pool_depth_size + 0.5) * size_m / dx)) + 2 * bc
-    size = (n_w * dx, n_h * dx) + ((n_w * dx,) if dim == 3 else ())
-    domain = Domain(size, dx=dx, boundary="slip", boundary_cells=bc)
-    fluid = FluidMaterial(density=rho, bulk_modulus=bulk_modulus_for(sound_speed_m_s, rho), viscosity=viscosity_pa_s)
+    domain, fluid = _tank(dim, dx, width, (pool_depth_size + 0.5) * size_m, sound_speed_m_s, rho, viscosity_pa_s)
     builder = SceneBuilder(domain, fluid, rng=np.random.default_rng(seed))
     spacing = builder.spacing
     lo = np.array(domain.interior_lo)
