@@ -325,13 +325,20 @@ class BalanceScene(_SceneSpec):
     base_dt: float = 2.0e-4  #: substep at quality 1 (s); acoustic CFL 0.28
     base_substeps: int = 20  #: substeps per control step at quality 1 (control step 4 ms)
     max_grid_speed: Optional[float] = None  #: grid velocity clamp (m/s), None: off
-    spout_center: tuple = (0.85, 0.06, 0.32)  #: m
+    #: m; the authors' spout sits at y = 0.06 over a floor at y = 0.02 and removes fluid below
+    #: y = 0.04. Our walls' inner faces lie 3 cells in (the floor at y = 0.06), so the spout is
+    #: raised to 0.08 and the removal plane to 0.07, keeping "fluid that falls back is recycled
+    #: before it can pool on the floor".
+    spout_center: tuple = (0.85, 0.08, 0.32)
     spout_angle: float = 1.5  #: direction (cos a, sin a, 0) (rad from +x towards +y)
     spout_speed: float = 20.0  #: m/s
     spout_radius: float = 0.06  #: m (disc diameter 0.12)
     emit_spacing_cells: float = 0.5  #: spacing of emitted particles in grid cells
     base_pool: int = 20000  #: reserved fluid particles at quality 1 (scaled by quality^3)
-    fluid_region: tuple = ((0.04, 0.04, 0.17), (1.56, 0.92, 0.47))  #: (lo, hi) (m)
+    #: (lo, hi) (m): fluid leaving it is recycled. The authors' (0.04, 0.04, 0.17)-(1.56, 0.92,
+    #: 0.47) lies partly outside our walls (inner faces at 0.06 / 1.54 in x, 0.90 in y), where
+    #: fluid would never leave and would film the walls; this box is one cell inside them.
+    fluid_region: tuple = ((0.08, 0.07, 0.17), (1.52, 0.88, 0.47))
     ball_radius: float = 0.05  #: m
     ball_density: float = 4.0  #: kg/m^3
     ball_centers: tuple = ((0.75, 0.75, 0.32), (0.95, 0.73, 0.32))  #: m
