@@ -69,7 +69,11 @@ def test_paper3d_layout():
     assert layout.capacity - layout.free_start >= 20000  # room for the whole pool
     assert not state.active[layout.free_start:].any()  # the pool starts empty
     assert len(layout.spouts) == 1 and layout.spouts[0].spacing == pytest.approx(0.01)
-    assert layout.fluid_region == ((0.04, 0.04, 0.17), (1.56, 0.92, 0.47))
+    # fluid is recycled before it reaches a wall (else it would film the walls, never leaving)
+    (lo, hi), dom = layout.fluid_region, layout.domain
+    assert all(l > w for l, w in zip(lo[:2], dom.interior_lo[:2])) and all(h < w for h, w in zip(hi[:2], dom.interior_hi[:2]))
+    assert lo[1] < state.spout_center[0, 1]  # ... but not the fluid leaving the spout
+    assert (lo[2], hi[2]) == (0.17, 0.47)  # the authors' slab in z
     assert np.allclose(state.spout_direction[0], (math.cos(1.5), math.sin(1.5), 0.0), atol=1e-6)
     assert state.spout_speed[0] == pytest.approx(20.0) and state.spout_radius[0] == pytest.approx(0.06)
     assert config.dt == pytest.approx(2e-4) and config.substeps == 20
