@@ -29,7 +29,7 @@ from typing import Optional
 
 import numpy as np
 
-from .config import Domain, FluidMaterial, SolverConfig
+from .config import Domain, ElasticMaterial, FluidMaterial, SolverConfig
 from .geometry import Ball, lattice, sample_shape
 from .scene import DriverParams, SceneBuilder
 
@@ -226,6 +226,9 @@ class ScoopScene(_SceneSpec):
     ball_radius: float = 0.02  #: m
     ball_density: float = 1.8  #: kg/m^2
     ball_centers: tuple = tuple((0.2 + 0.15 * k, 0.33) for k in range(5))  #: m
+    #: None: rigid (shape-matched) balls; an ElasticMaterial: soft balls of that material, tracked
+    #: as bodies (the authors' "jelly" balls); its density replaces ``ball_density``
+    soft_balls: Optional[ElasticMaterial] = None
     base_ball_particles: int = 50  #: per ball at quality 1
     spoon: SpoonGeometry = SpoonGeometry()
     base_spoon_particles: int = 384  #: at quality 1
@@ -287,7 +290,7 @@ class ScoopScene(_SceneSpec):
         (lo0, hi0) = self.fluid_slabs[0]
         extent0 = np.subtract(hi0, lo0)
         spacing0 = math.sqrt(np.prod(extent0) / np.prod(box_counts(extent0, per_slab[0])))
-        sb = SceneBuilder(self.domain, self.fluid, rng=rng, particle_spacing=spacing0)
+        sb = SceneBuilder(self.domain, self.fluid, elastic=self.soft_balls, rng=rng, particle_spacing=spacing0)
         for (lo, hi), n in zip(self.fluid_slabs, per_slab):
             extent = np.subtract(hi, lo)
             counts = box_counts(extent, n)
@@ -296,7 +299,10 @@ class ScoopScene(_SceneSpec):
             sb.add_fluid(pts, velocity=(speed, 0.0), spacing=math.sqrt(np.prod(extent) / len(pts)))
         for c in self.ball_centers:
             pts, spacing = ball_points(self.ball_radius, c, self.n_ball, 2)
-            sb.add_body(pts, density=self.ball_density, spacing=spacing)
+            if self.soft_balls is None:
+                sb.add_body(pts, density=self.ball_density, spacing=spacing)
+            else:
+                sb.add_elastic(pts, spacing=spacing, as_body=True)
         rest = self.spoon.points(self.n_spoon)
         x0 = rng.uniform(*self.spoon_x_range)
         sb.add_driver(rest, (x0, self.spoon_height), self.spoon_params, angle=0.0, velocity=self.spoon_velocity,

@@ -1,0 +1,14 @@
+# Scoop target balls (paper 5.2): 2 good and 6 bad balls (redrawn every reset); f = (w+ #in+ - w- #in-) exp(-|.|^2).
+# Success: both good balls and no bad ball in the spoon. Options: fsc_torchrl.envs.scoop.ScoopConfig.
+task: scoop
+quality: small
+target_balls: true
+n_bad: 6
+max_steps: 150
+goal: [0.4, 0.8]
+weights: [2.0, 0.25, 0.25]
+weight_good: 1.0          # w+
+weight_bad: 0.4           # w-
+min_balls_for_rest: 2
+rigid_balls: true
+ball_density: 1.8

@@ -1,0 +1,10 @@
+"""The paper's benchmark tasks as batched TorchRL environments.
+
+>>> from fsc_torchrl.envs import make_env, ENVS
+>>> env = make_env("scoop_balls", num_envs=4, seed=0)   # batch_size [4], small (64^2) quality
+"""
+
+from .base import FluidSolidEnv, FluidTask, TaskOutput
+from .registry import ENVS, env_config, make_env, make_task
+
+__all__ = ["ENVS", "FluidSolidEnv", "FluidTask", "TaskOutput", "env_config", "make_env", "make_task"]

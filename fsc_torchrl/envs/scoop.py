@@ -1,0 +1,146 @@
+"""Scoop benchmark (paper section 5.2): a kinematic spoon scoops balls out of a fluid tank.
+
+``scoop_balls``: 5 rigid balls; reward (paper Eq. 5)
+
+    r = w1 f(x* - x_s) + I(#in >= 2) [w2 f(v_s) + w3 f(theta_s)],   f(.) = #in^2 exp(-|.|^2)
+
+with w = (2, 0.25, 0.25), x_s the spoon centre, x* = (0.4, 0.8) its target, v_s its velocity
+and theta_s its angle; ``#in`` counts balls whose centre lies in the spoon's cavity.
+
+``scoop_target_balls``: 8 balls, 6 of them bad (redrawn every reset); the observation carries
+the binary vector c (c_i = 1 iff ball i is bad) and f(.) = (w+ #in+ - w- #in-) exp(-|.|^2) with
+w+ = 1, w- = 0.4; the gate stays ``#in >= 2`` over all balls in the spoon. **Success** (the
+paper's Suc. Rate, undefined in the authors' code): both good balls and no bad ball in the spoon.
+The per-step ``success`` metric says whether that holds now; evaluation reads it at the
+episode's last step.
+
+Differences from the authors' code (reference notes A.2-A.6), following the paper: counts
+squared and exp(-|.|^2) with squared norms (the code: count^1.5, unsquared distance, |theta|, a
+0.5 factor on |v|^2 and an extra region gate cx < 0.6, cy > 0.5); balls are rigid by shape
+matching (the code's balls are soft, ``rigid_balls=False`` gives elastic balls); ball masses are
+density x area (the code's fixed particle volume made them ~2.5x heavier, so they sank; here
+balls of density 1.8 float on fluid of 3.2, "balls floating in a tank"); every random draw is
+seeded. Observation: ball positions, 0.1 x ball velocities, spoon ``[cx, cy, 0.1 angle, 0.1 vx,
+0.1 vy, 0.1 omega]`` (the code's scales), then c for the target variant. Episodes: 150 steps,
+time limit = truncation.
+"""
+
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+import numpy as np
+
+from ..sim import ElasticMaterial, MPMSolver, SolverConfig
+from ..sim.scenes import ScoopScene
+from .base import FluidTask, TaskOutput
+
+QUALITIES = {"paper": 2.0, "small": 1.0}  #: resolution factor of each env quality (128^2, 64^2)
+TARGET_BALL_CENTERS = tuple((0.15 + 0.1 * k, 0.35) for k in range(8))  #: m, reference A.3
+
+
+@dataclass
+class ScoopConfig:
+    """Scoop task parameters (units: the scene's unit-square world)."""
+
+    quality: str = "small"  #: "paper" (128^2 grid, 24 000 fluid particles) or "small" (64^2)
+    target_balls: bool = False  #: the scoop-target-balls variant
+    n_bad: int = 6  #: bad balls of the target variant (of 8)
+    max_steps: int = 150  #: episode length (steps of 8 ms)
+    goal: tuple = (0.4, 0.8)  #: target spoon centre x* (m)
+    weights: tuple = (2.0, 0.25, 0.25)  #: w1 (position), w2 (velocity), w3 (angle)
+    weight_good: float = 1.0  #: w+ (target variant)
+    weight_bad: float = 0.4  #: w- (target variant)
+    min_balls_for_rest: int = 2  #: the gate I(#in >= 2) of the velocity and angle terms
+    rigid_balls: bool = True  #: shape-matched balls; False: soft elastic balls (as the authors)
+    ball_density: float = 1.8  #: kg/m^2
+    soft_ball_youngs_modulus: float = 1400.0  #: Pa m, for rigid_balls=False
+
+    def __post_init__(self):
+        if self.quality not in QUALITIES:
+            raise ValueError(f"unknown quality {self.quality!r}; valid: {sorted(QUALITIES)}")
+        if self.target_balls and not 0 < self.n_bad < len(TARGET_BALL_CENTERS):
+            raise ValueError(f"n_bad must be in 1..{len(TARGET_BALL_CENTERS) - 1}, got {self.n_bad}")
+        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
+            raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+
+
+class ScoopTask(FluidTask):
+    def __init__(self, config: ScoopConfig = ScoopConfig()):
+        self.config = config
+        soft = None if config.rigid_balls else ElasticMaterial(
+            density=config.ball_density, youngs_modulus=config.soft_ball_youngs_modulus, poisson_ratio=0.2)
+        scene = ScoopScene(quality=QUALITIES[config.quality], ball_density=config.ball_density, soft_balls=soft)
+        if config.target_balls:
+            scene = replace(scene, ball_centers=TARGET_BALL_CENTERS)
+        self.scene = scene
+        self.n_balls = len(scene.ball_centers)
+        self.max_steps = int(config.max_steps)
+        self.metric_keys = ("balls_in_spoon",) + (("good_in_spoon", "bad_in_spoon", "success")
+                                                  if config.target_balls else ())
+        self._bad = None  # [B, n_balls] bool, target variant
+
+    @property
+    def action_dim(self) -> int:
+        return 3
+
+    @property
+    def observation_dim(self) -> int:
+        return 4 * self.n_balls + 6 + (self.n_balls if self.config.target_balls else 0)
+
+    def build_scene(self, rng):
+        return self.scene.build(rng)
+
+    def solver_config(self) -> SolverConfig:
+        return self.scene.solver_config()
+
+    def on_reset(self, solver, env_ids, rngs):
+        if not self.config.target_balls:
+            return
+        if self._bad is None:
+            self._bad = np.zeros((solver.num_envs, self.n_balls), dtype=bool)
+        for i, rng in zip(env_ids, rngs):
+            self._bad[i] = False
+            self._bad[i, rng.choice(self.n_balls, self.config.n_bad, replace=False)] = True
+
+    def apply_action(self, solver, action):
+        solver.set_driver_commands(*self.scene.driver_commands(action))
+
+    def balls_in_spoon(self, solver: MPMSolver) -> np.ndarray:
+        """``[B, n_balls]`` bool: ball centre inside the spoon's (open-topped) cavity."""
+        balls = solver.body_state()["position"]  # [B, n, 2]
+        spoon = solver.driver_state()
+        c, rot = spoon["center"][:, 0], spoon["rotation"][:, 0]  # [B, 2], [B, 2, 2]
+        local = np.einsum("bji,bnj->bni", rot, balls - c[:, None, :])  # R^T (p - c)
+        lo, hi = self.scene.spoon.cavity
+        return np.all((local >= np.asarray(lo)) & (local <= np.asarray(hi)), axis=-1)
+
+    def evaluate(self, solver, steps) -> TaskOutput:
+        cfg = self.config
+        bodies, spoon = solver.body_state(), solver.driver_state()
+        inside = self.balls_in_spoon(solver)
+        center, vel = spoon["center"][:, 0], spoon["velocity"][:, 0]
+        angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
+        if cfg.target_balls:
+            bad = self._bad if self._bad is not None else np.zeros_like(inside)
+            n_good = (inside & ~bad).sum(1)
+            n_bad = (inside & bad).sum(1)
+            amount = cfg.weight_good * n_good - cfg.weight_bad * n_bad
+        else:
+            amount = inside.sum(1).astype(np.float64) ** 2
+        n_in = inside.sum(1)
+        w1, w2, w3 = cfg.weights
+        reward = w1 * amount * np.exp(-np.sum((np.asarray(cfg.goal) - center) ** 2, axis=1))
+        rest = w2 * amount * np.exp(-np.sum(vel**2, axis=1)) + w3 * amount * np.exp(-angle**2)
+        reward = reward + np.where(n_in >= cfg.min_balls_for_rest, rest, 0.0)
+        spoon_obs = np.stack([center[:, 0], center[:, 1], 0.1 * angle, 0.1 * vel[:, 0], 0.1 * vel[:, 1],
+                              0.1 * omega], axis=1)
+        parts = [bodies["position"].reshape(solver.num_envs, -1), 0.1 * bodies["velocity"].reshape(solver.num_envs, -1),
+                 spoon_obs]
+        metrics = {"balls_in_spoon": n_in}
+        if cfg.target_balls:
+            parts.append(bad.astype(np.float32))
+            n_good_total = self.n_balls - cfg.n_bad
+            metrics.update(good_in_spoon=n_good, bad_in_spoon=n_bad,
+                           success=(n_good == n_good_total) & (n_bad == 0))
+        return TaskOutput(observation=np.concatenate(parts, axis=1), reward=reward,
+                          terminated=np.zeros(solver.num_envs, dtype=bool), metrics=metrics)

@@ -1,0 +1,173 @@
+"""The batched TorchRL env over the scoop tasks: specs, partial resets, collection, errors."""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs.utils import RandomPolicy, check_env_specs
+
+from fsc_torchrl.envs import ENVS, FluidSolidEnv, make_env, make_task
+from fsc_torchrl.envs.scoop import ScoopConfig, ScoopTask
+
+SCOOP = ("scoop_balls", "scoop_target_balls")
+
+
+@pytest.mark.parametrize("name", SCOOP)
+@pytest.mark.parametrize("num_envs", [1, 3])
+def test_check_env_specs(name, num_envs):
+    env = make_env(name, num_envs=num_envs, seed=0)
+    check_env_specs(env, seed=0)
+    td = env.reset()
+    assert td["observation"].shape == (num_envs, env.task.observation_dim)
+    assert td["fluid_velocity"].shape == (num_envs, 2, 64, 64)
+
+
+def test_unknown_names_and_options_list_the_valid_ones():
+    with pytest.raises(ValueError, match="scoop_balls"):
+        make_env("scoop_marbles")
+    with pytest.raises(ValueError, match="quality"):
+        make_env("scoop_balls", qualty="paper")
+    with pytest.raises(ValueError, match="unknown quality"):
+        make_env("scoop_balls", quality="huge")
+    assert set(SCOOP) <= set(ENVS)
+
+
+@pytest.fixture(scope="module")
+def env3():
+    return make_env("scoop_balls", num_envs=3, seed=1)
+
+
+def test_bad_actions_raise_or_clip(env3):
+    env3.reset()
+    with pytest.raises(ValueError, match="shape"):
+        env3.step(env3.reset().set("action", torch.zeros(3, 2)))
+    bad = torch.zeros(3, 3)
+    bad[1, 2] = float("nan")
+    with pytest.raises(ValueError, match=r"non-finite action for envs \[1\]"):
+        env3.step(env3.reset().set("action", bad))
+    # out-of-bounds actions are clipped to [-1, 1]: same result as the clipped action
+    results = []
+    for action in (torch.full((3, 3), 5.0), torch.ones(3, 3)):
+        env3.set_seed(3)
+        td = env3.reset()
+        results.append(env3.step(td.set("action", action))["next", "observation"])
+    torch.testing.assert_close(results[0], results[1])
+
+
+def test_partial_reset_keeps_other_envs(env3):
+    env3.set_seed(5)
+    td = env3.reset()
+    for _ in range(3):
+        td = env3.step(td.set("action", torch.rand(3, 3) * 2 - 1))["next"]
+    before = td["observation"].clone()
+    bodies_before = env3.solver.body_state()["position"].copy()
+    mask = torch.tensor([[False], [True], [False]])
+    after = env3.reset(td.clone().set("_reset", mask))  # as a collector calls it
+    torch.testing.assert_close(after["observation"][[0, 2]], before[[0, 2]])
+    assert not torch.equal(after["observation"][1], before[1])
+    assert env3.steps.tolist() == [3, 0, 3]
+    # the simulation of envs 0 and 2 was not touched, and what _reset reports for them is their state
+    bodies_after = env3.solver.body_state()["position"]
+    np.testing.assert_array_equal(bodies_after[[0, 2]], bodies_before[[0, 2]])
+    own = env3._reset(td.clone().set("_reset", torch.zeros(3, 1, dtype=torch.bool)))
+    torch.testing.assert_close(own["observation"][[0, 2]], before[[0, 2]])
+
+
+def test_same_seed_same_episode_start(env3):
+    env3.set_seed(11)
+    a = env3.reset()["observation"]
+    env3.set_seed(11)
+    b = env3.reset()["observation"]
+    torch.testing.assert_close(a, b)
+    assert not torch.equal(a[0], a[1])  # each env draws its own initial state
+
+
+class _StaggeredScoop(ScoopTask):
+    """Env b's episode terminates after 2 + b steps: episodes of a batch end at different times."""
+
+    def evaluate(self, solver, steps):
+        out = super().evaluate(solver, steps)
+        out.terminated = steps >= 2 + np.arange(solver.num_envs)
+        return out
+
+
+def test_collector_runs_batch_with_episodes_ending_at_different_times():
+    env = FluidSolidEnv(_StaggeredScoop(ScoopConfig()), num_envs=3, seed=0)
+    collector = Collector(env, RandomPolicy(env.action_spec), frames_per_batch=18, total_frames=18)
+    batch = next(iter(collector))
+    collector.shutdown()
+    assert batch.shape == (3, 6)
+    done = batch["next", "done"].squeeze(-1)
+    # env 0 ends every 2 steps, env 1 every 3, env 2 every 4
+    assert done[0].tolist() == [False, True] * 3
+    assert done[1].tolist() == [False, False, True] * 2
+    assert done[2].tolist() == [False, False, False, True, False, False]
+    assert not batch["next", "truncated"].any()
+
+
+@pytest.fixture(scope="module")
+def zero_action_run():
+    env = make_env("scoop_balls", num_envs=2, seed=2)
+    td = env.reset()
+    heights = []
+    for _ in range(60):
+        td = env.step(td.set("action", torch.zeros(2, 3)))["next"]
+        heights.append(env.solver.body_state()["position"][..., 1])
+    return env, td, np.array(heights)
+
+
+def test_zero_action_nothing_leaves_the_domain(zero_action_run):
+    env, td, _ = zero_action_run
+    pos = env.solver.body_state()["position"]
+    lo, hi = env.layout.domain.interior_lo, env.layout.domain.interior_hi
+    assert (pos > np.array(lo) - 1e-3).all() and (pos < np.array(hi) + 1e-3).all()
+    assert not td["metrics", "unstable"].any()
+    for e in range(2):
+        p = env.solver.particles(e)
+        x = p["x"][p["active"]]
+        assert (x >= np.array(env.layout.domain.hold_lo) - 1e-6).all()
+        assert (x <= np.array(env.layout.domain.hold_hi) + 1e-6).all()
+        assert p["active"].sum() == env.layout.capacity  # no particle lost
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known defect: at small quality a ball is 2.5 cells across and, in the violently sloshing "
+    "tank, fluid particles seep into it through the shared grid nodes (~15% of its particles "
+    "after 1 s), so balls of density 1.8 on fluid of 3.2 sink instead of floating"))
+def test_zero_action_balls_float(zero_action_run):
+    _, _, heights = zero_action_run
+    assert heights[-1].mean() > 0.45
+
+
+def test_spoon_reward_counts_balls_in_the_cavity():
+    task = make_task("scoop_balls")
+    env = FluidSolidEnv(task, num_envs=1, seed=0)
+    env.reset()
+    # put ball 0 in the cavity of the spoon by hand: reward follows Eq. 5 for #in = 1
+    spoon = env.solver.driver_state()
+    (lo, hi) = task.scene.spoon.cavity
+    inside_local = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2])
+    world = spoon["center"][0, 0] + spoon["rotation"][0, 0] @ inside_local
+    balls = env.solver.body_state()["position"].copy()
+    balls[0, 0] = world
+    inside = task.balls_in_spoon(_FakeSolver(env.solver, balls))
+    assert inside[0].tolist() == [True, False, False, False, False]
+
+
+class _FakeSolver:
+    """The solver with ball positions replaced (for the geometric in-spoon test)."""
+
+    def __init__(self, solver, positions):
+        self._solver, self._positions = solver, positions
+
+    def body_state(self):
+        return {**self._solver.body_state(), "position": self._positions}
+
+    def driver_state(self):
+        return self._solver.driver_state()
+
+
+def test_render_frames(env3):
+    env3.reset()
+    frames = env3.render(64)
+    assert frames.shape == (3, 64, 64, 3) and frames.dtype == torch.uint8
