@@ -6,5 +6,8 @@
 
 from .base import FluidSolidEnv, FluidTask, TaskOutput
 from .registry import ENVS, env_config, make_env, make_task
+from .gym import FluidSolidGymEnv, gym_id, register_all
 
-__all__ = ["ENVS", "FluidSolidEnv", "FluidTask", "TaskOutput", "env_config", "make_env", "make_task"]
+register_all()  # gymnasium.make("fsc_torchrl/ScoopBalls-v0") etc.
+
+__all__ = ["ENVS", "FluidSolidEnv", "FluidSolidGymEnv", "FluidTask", "TaskOutput", "env_config", "make_env", "make_task", "gym_id"]
