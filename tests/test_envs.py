@@ -171,3 +171,20 @@ def test_render_frames(env3):
     env3.reset()
     frames = env3.render(64)
     assert frames.shape == (3, 64, 64, 3) and frames.dtype == torch.uint8
+
+
+def test_rollout_recipe_writes_a_gif(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    out = tmp_path / "roll.gif"
+    res = subprocess.run([sys.executable, str(repo / "recipes" / "rollout.py"), "env=scoop_balls", "policy=heuristic",
+                          "steps=4", "every=1", "width=64", f"out={out}"], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "return" in res.stdout
+    import imageio.v2 as imageio
+    frames = imageio.mimread(out)
+    assert len(frames) == 5 and frames[0].shape[:2] == (64, 64)

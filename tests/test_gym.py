@@ -9,7 +9,7 @@ import fsc_torchrl.envs  # noqa: F401  (registers the ids)
 from fsc_torchrl.envs import gym_id
 
 
-@pytest.mark.parametrize("name", ["scoop_balls", "scoop_target_balls"])
+@pytest.mark.parametrize("name", ["scoop_balls", "scoop_target_balls", "squeeze_single_wall"])
 def test_gymnasium_env_checker(name):
     env = gymnasium.make(gym_id(name), render_mode="rgb_array", render_width=64)
     check_env(env.unwrapped, skip_render_check=False)
@@ -17,7 +17,8 @@ def test_gymnasium_env_checker(name):
     assert obs.dtype == np.float32 and obs.shape == env.observation_space.shape
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert isinstance(reward, float) and not terminated and not truncated
-    assert "balls_in_spoon" in info and "subgoal_reward" in info
+    assert "subgoal_reward" in info and "unstable" in info
+    assert set(env.unwrapped.env.task.metric_keys) <= set(info)
     assert env.render().shape == (64, 64, 3)
 
 

@@ -9,14 +9,16 @@ from omegaconf import OmegaConf
 
 from .base import FluidSolidEnv
 from .scoop import ScoopConfig, ScoopTask
+from .squeeze import SqueezeConfig, SqueezeTask
 
 #: task family -> (config dataclass, task class); a conf/env file names its family as ``task``
 TASK_FAMILIES = {
     "scoop": (ScoopConfig, ScoopTask),
+    "squeeze": (SqueezeConfig, SqueezeTask),
 }
 
 #: every registered env name (each has conf/env/<name>.yaml)
-ENVS = ("scoop_balls", "scoop_target_balls")
+ENVS = ("scoop_balls", "scoop_target_balls", "squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls")
 
 
 def conf_dir() -> Path:

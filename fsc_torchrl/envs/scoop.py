@@ -84,6 +84,11 @@ class ScoopTask(FluidTask):
         return 3
 
     @property
+    def bad_balls(self):
+        """``[B, n_balls]`` bool of the target variant (None before the first reset or without targets)."""
+        return self._bad
+
+    @property
     def observation_dim(self) -> int:
         return 4 * self.n_balls + 6 + (self.n_balls if self.config.target_balls else 0)
 

@@ -15,21 +15,31 @@ floor is the domain's lower wall at y = 0.046875 (3 cells at 64^2; the boundary 
 
 Mechanism ("squeeze"). The fluid fills the tank between the walls to ``fluid_depth`` (0.16)
 above the floor when the walls are fully open (their reset position, at rest). The balls (5,
-rigid, radius 0.022, density 1.8 < 3.2: they float) start at random non-overlapping positions
-on the surface beside the net. The net's posts reach ``net_height`` (0.28 m, absolute y) - above
-the floating balls at rest, so a ball cannot drift in. Moving the walls inward narrows the tank
-and raises the fluid (the area is conserved): fully squeezed, the surface stands well above the
-posts and the balls float over the net; letting the walls out again lowers the surface and a
-ball over the net's opening sinks in between the posts. Waves from fast wall motions move the
-balls sideways. Actions are wall *accelerations*, so the agent has to plan wall trajectories.
+rigid, radius 0.022, density 1.2 < 3.2: they float) start at random non-overlapping positions
+(at least ``ball_gap`` 0.01 apart, from the reset generator) with their centre on the surface
+beside the net. The net's posts reach ``net_height`` (0.28 m, absolute y) - above the floating
+balls at rest (surface 0.207), so a ball cannot drift in. Moving the walls inward narrows the
+tank and raises the fluid (the area is conserved; fully squeezed, 0.88 -> 0.32 m wide, the
+surface stands near 0.49) and the walls push the balls towards the centre, over the posts;
+letting the walls out again lowers the surface and a ball over the net's opening sinks in
+between the posts. Letting them out fast drags the balls sideways with the outflow, so the
+agent has to squeeze fast and release slowly. Actions are wall *accelerations*, so it plans
+wall trajectories.
+
+Ball density: 1.2, not scoop's 1.8. The simulator has no solid-solid contact (two rigid balls
+only interact through the shared grid, so they can overlap and then move together). Two
+overlapping balls carry their combined mass on less area; at 1.8 such a pair is denser than the
+fluid and sinks to the floor (we saw it happen within ~100 steps of wall motion), at 1.2 even a
+fully overlapping pair (2.4) floats.
 
 Walls. Left wall: ``WallParams(axis=0, side="lower")`` (solid for x < position), limits
-``left_wall_limits`` (0.06, 0.30) in the double-wall variants; right wall ``side="upper"``,
-limits ``right_wall_limits`` (0.70, 0.94). Both start at their outer limit with zero speed.
-Action a_i in [-1, 1] -> acceleration ``accel_scale * a_i`` (30 m/s^2; positive = towards +x for
-both walls, so the right wall squeezes with a < 0), speed clamped to ``max_speed`` (1.5 m/s): a
-wall crosses its 0.24 m range in about 25 steps of a 300-step episode. A wall stops at its
-limits.
+``left_wall_limits`` (0.06, 0.34) in the double-wall variants; right wall ``side="upper"``,
+limits ``right_wall_limits`` (0.66, 0.94). Both start at their outer limit with zero speed.
+Fully squeezed, a wall is 0.028 from the outer face of its post, less than a ball diameter, so
+a ball beside the net is pushed up and over. Action a_i in [-1, 1] -> acceleration
+``accel_scale * a_i`` (30 m/s^2; positive = towards +x for both walls, so the right wall
+squeezes with a < 0), speed clamped to ``max_speed`` (1.5 m/s): a wall crosses its 0.28 m range
+in about 25 steps of a 300-step episode. A wall stops at its limits.
 
 Net. Three static :class:`~fsc_torchrl.sim.Collider` boxes acting only on rigid bodies (the
 fluid passes through): two posts ``net_thickness`` (0.012) wide from the floor to
@@ -50,9 +60,9 @@ Variants.
 
 ``squeeze_double_walls``: 2 walls, action ``[a_left, a_right]``, 300 steps.
 ``squeeze_single_wall``: the right wall removed (the domain's right wall closes the tank at
-x = 0.953), a narrower net (interior 0.14), left wall range (0.06, 0.40) so that the surface can
-still rise over the posts (it rises less: the fluid spans 0.89 -> 0.55 instead of 0.88 -> 0.40),
-action ``[a_left]``, 500 steps.
+x = 0.953), a narrower net (interior 0.14, posts 0.418-0.430 and 0.570-0.582), left wall range
+(0.06, 0.40) so that the surface can still rise over the posts (it rises less: the fluid spans
+0.89 -> 0.55 m instead of 0.88 -> 0.32), action ``[a_left]``, 500 steps.
 ``squeeze_target_balls``: as double walls; 2 of the 5 balls are bad, redrawn every reset from the
 env's generator; the observation carries c (c_i = 1 iff ball i is bad); reward #good - #bad in the
 net; 300 steps.
@@ -63,6 +73,9 @@ and the in-net flags (``observe_in_net``). Reward per step: balls in the net (go
 the target variant). Metrics: ``balls_in_net`` (+ ``good_in_net``, ``bad_in_net``). Time limits
 are truncations; nothing terminates an episode (but instability, by the env). No sub-goal region
 (``subgoal_reward`` None: FEDG is for the 3D tasks).
+
+A scripted baseline is :func:`fsc_torchrl.envs.squeeze_heuristic.squeeze_heuristic` (squeeze
+fast, release slowly while a ball hangs over the opening).
 """
 
 import math
@@ -104,8 +117,8 @@ class SqueezeConfig:
     max_steps: int = 300  #: episode length (steps of 8 ms)
     accel_scale: float = 30.0  #: m/s^2 of wall acceleration per unit action
     max_speed: float = 1.5  #: wall speed clamp (m/s)
-    left_wall_limits: tuple = (0.06, 0.30)  #: x range of the left wall (m); it starts at lo
-    right_wall_limits: tuple = (0.70, 0.94)  #: x range of the right wall (m); it starts at hi
+    left_wall_limits: tuple = (0.06, 0.34)  #: x range of the left wall (m); it starts at lo
+    right_wall_limits: tuple = (0.66, 0.94)  #: x range of the right wall (m); it starts at hi
     fluid_depth: float = 0.16  #: fluid depth above the floor with the walls open (m)
     base_fluid_particles: int = 2400  #: fluid particles at quality 1 (x quality^2; ~4 per cell)
     net_center: float = 0.5  #: x of the net's centre (m)
@@ -113,7 +126,7 @@ class SqueezeConfig:
     net_height: float = 0.28  #: y of the posts' top (m, absolute; the floor is at 0.047)
     net_thickness: float = 0.012  #: thickness of the posts and of the bottom plate (m)
     ball_radius: float = 0.022  #: m
-    ball_density: float = 1.8  #: kg/m^2 (fluid: 3.2, so the balls float)
+    ball_density: float = 1.2  #: kg/m^2 (fluid: 3.2; even two fully overlapping balls float)
     base_ball_particles: int = 50  #: particles per ball at quality 1 (x quality^2)
     ball_gap: float = 0.01  #: least clearance between balls, walls and posts at reset (m)
     observe_in_net: bool = False  #: append the latched in-net flags to the observation
