@@ -188,3 +188,12 @@ def test_rollout_recipe_writes_a_gif(tmp_path):
     import imageio.v2 as imageio
     frames = imageio.mimread(out)
     assert len(frames) == 5 and frames[0].shape[:2] == (64, 64)
+
+
+def test_pixel_render_transform_records_frames(env3):
+    from torchrl.envs import TransformedEnv
+    from torchrl.record import PixelRenderTransform
+
+    env = TransformedEnv(env3, PixelRenderTransform(width=64))
+    td = env.rollout(2)
+    assert td["pixels"].shape == (3, 2, 64, 64, 3) and td["pixels"].dtype == torch.uint8
