@@ -74,7 +74,7 @@ the target variant). Metrics: ``balls_in_net`` (+ ``good_in_net``, ``bad_in_net`
 are truncations; nothing terminates an episode (but instability, by the env). No sub-goal region
 (``subgoal_reward`` None: FEDG is for the 3D tasks).
 
-A scripted baseline is :func:`fsc_torchrl.envs.squeeze_heuristic.squeeze_heuristic` (squeeze
+A scripted baseline is :class:`fsc_torchrl.envs.heuristics.SqueezeHeuristic` (squeeze
 fast, release slowly while a ball hangs over the opening).
 """
 
