@@ -21,9 +21,9 @@ class ScoopHeuristic:
     task's acceleration scales and clipped to [-1, 1].
     """
 
-    def __init__(self, env: FluidSolidEnv, dip_steps: int = 45, dip_depth: float = 0.06,
+    def __init__(self, env: FluidSolidEnv, dip_steps: int = 60, dip_depth: float = 0.1,
                  kp: float = 60.0, kd: float = 12.0, kp_angle: float = 80.0, kd_angle: float = 16.0,
-                 lift_kp: float = 20.0, lift_kd: float = 8.0):
+                 lift_kp: float = 10.0, lift_kd: float = 6.0):
         self.env, self.task = env, env.task
         self.dip_steps, self.dip_depth = dip_steps, dip_depth
         self.kp, self.kd, self.kp_angle, self.kd_angle = kp, kd, kp_angle, kd_angle
