@@ -1,7 +1,5 @@
 """Shared test setup: one Taichi runtime per test process, compiled for short build times."""
 
-import pytest
-
 from fsc_torchrl.sim import init_taichi
 
 

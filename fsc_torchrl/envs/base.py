@@ -32,7 +32,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ..sim import MPMSolver, SceneLayout, SceneState, SolverConfig
+from ..sim import MPMSolver, SceneLayout, SolverConfig
 
 
 @dataclass

@@ -25,8 +25,7 @@ seeded. Observation: ball positions, 0.1 x ball velocities, spoon ``[cx, cy, 0.1
 time limit = truncation.
 """
 
-from dataclasses import dataclass, field, replace
-from typing import Optional
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -110,10 +109,11 @@ class ScoopTask(FluidTask):
     def apply_action(self, solver, action):
         solver.set_driver_commands(*self.scene.driver_commands(action))
 
-    def balls_in_spoon(self, solver: MPMSolver) -> np.ndarray:
-        """``[B, n_balls]`` bool: ball centre inside the spoon's (open-topped) cavity."""
-        balls = solver.body_state()["position"]  # [B, n, 2]
-        spoon = solver.driver_state()
+    def balls_in_spoon(self, solver: MPMSolver, bodies=None, spoon=None) -> np.ndarray:
+        """``[B, n_balls]`` bool: ball centre inside the spoon's (open-topped) cavity.
+        ``bodies``/``spoon``: the solver's body and driver state if already read."""
+        balls = (bodies or solver.body_state())["position"]  # [B, n, 2]
+        spoon = spoon or solver.driver_state()
         c, rot = spoon["center"][:, 0], spoon["rotation"][:, 0]  # [B, 2], [B, 2, 2]
         local = np.einsum("bji,bnj->bni", rot, balls - c[:, None, :])  # R^T (p - c)
         lo, hi = self.scene.spoon.cavity
@@ -122,7 +122,7 @@ class ScoopTask(FluidTask):
     def evaluate(self, solver, steps) -> TaskOutput:
         cfg = self.config
         bodies, spoon = solver.body_state(), solver.driver_state()
-        inside = self.balls_in_spoon(solver)
+        inside = self.balls_in_spoon(solver, bodies, spoon)
         center, vel = spoon["center"][:, 0], spoon["velocity"][:, 0]
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
         if cfg.target_balls:

@@ -9,7 +9,7 @@ modulus 1400, ...): the same code runs either way, the docstrings say "m" for on
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 BOUNDARY_TYPES = ("slip", "sticky", "open")

@@ -172,6 +172,10 @@ def _scaled_int(base: float, factor: float, name: str) -> int:
 class _SceneSpec:
     """What the scene specs share: time stepping and materials scaled by ``quality``."""
 
+    def _count(self, base: int) -> int:
+        """A particle count at quality 1 scaled to this quality (``quality ** dim``)."""
+        return int(round(base * self.quality**self.dim))
+
     @property
     def dt(self) -> float:
         return self.base_dt / self.quality
@@ -253,23 +257,21 @@ class ScoopScene(_SceneSpec):
     def dx(self) -> float:
         return self.size / self.res
 
-
     @property
     def n_fluid(self) -> int:
-        return int(round(self.base_fluid_particles * self.quality**2))
+        return self._count(self.base_fluid_particles)
 
     @property
     def n_ball(self) -> int:
-        return int(round(self.base_ball_particles * self.quality**2))
+        return self._count(self.base_ball_particles)
 
     @property
     def n_spoon(self) -> int:
-        return int(round(self.base_spoon_particles * self.quality**2))
+        return self._count(self.base_spoon_particles)
 
     @property
     def domain(self) -> Domain:
         return Domain((self.size, self.size), dx=self.dx)
-
 
 
     # -- actions -------------------------------------------------------------------------------
@@ -308,7 +310,6 @@ class ScoopScene(_SceneSpec):
         sb.add_driver(rest, (x0, self.spoon_height), self.spoon_params, angle=0.0, velocity=self.spoon_velocity,
                       spacing=math.sqrt(self.spoon.area / len(rest)))
         return sb.build()
-
 
 
 @dataclass(frozen=True)
@@ -358,24 +359,21 @@ class BalanceScene(_SceneSpec):
     def dx(self) -> float:
         return self.base_dx / self.quality
 
-
     @property
     def n_pool(self) -> int:
-        return int(round(self.base_pool * self.quality**3))
+        return self._count(self.base_pool)
 
     @property
     def n_ball(self) -> int:
-        return int(round(self.base_ball_particles * self.quality**3))
+        return self._count(self.base_ball_particles)
 
     @property
     def domain(self) -> Domain:
         return Domain(self.size, dx=self.dx)
 
-
     @property
     def spout_direction(self) -> tuple:
         return (math.cos(self.spout_angle), math.sin(self.spout_angle), 0.0)
-
 
     def spout_commands(self, num_envs: int) -> tuple:
         """The reset pose of the spout for every env, as :meth:`MPMSolver.set_spout_commands`
@@ -396,7 +394,6 @@ class BalanceScene(_SceneSpec):
         sb.reserve_fluid(self.n_pool)
         sb.set_fluid_region(*self.fluid_region)
         return sb.build()
-
 
 
 SCENES = {

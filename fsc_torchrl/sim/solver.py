@@ -18,7 +18,6 @@ walls and spouts move; clear grid; P2G; grid update (gravity, walls); G2P; rigid
 """
 
 
-import math
 from typing import Optional, Sequence
 
 import numpy as np

@@ -163,6 +163,16 @@ def _check(value, limit, passed, description) -> dict:
     return {"value": value, "limit": limit, "passed": bool(passed), "description": description}
 
 
+def _flow_checks(fluid: FluidMaterial, max_speed: float, unstable: bool, suffix: str = "") -> dict:
+    """The checks every case makes: weakly compressible enough, and finite."""
+    return {
+        f"sound_speed_10x_flow{suffix}": _check(fluid.sound_speed / max_speed, SOUND_SPEED_FACTOR,
+                                                fluid.sound_speed >= SOUND_SPEED_FACTOR * max_speed,
+                                                "speed of sound / max particle speed >= 10"),
+        f"stable{suffix}": _check(unstable, False, not unstable, "simulation stayed finite"),
+    }
+
+
 def _finish(result: dict, t_start: float) -> dict:
     result["wall_clock_s"] = round(time.time() - t_start, 2)
     result["all_checks_passed"] = bool(all(c["passed"] for c in result["checks"].values()))
@@ -287,12 +297,9 @@ def dam_break(cells_per_a: int = 64, duration_s: float = 0.3, a_m: float = MARTI
     checks = {
         "front_speed_below_bound": _check(max_front_speed, bound, max_front_speed < bound,
                                           "max front speed (m/s) < shallow-water bound 2 sqrt(2 g a)"),
-        "sound_speed_10x_flow": _check(fluid.sound_speed / max_particle_speed, SOUND_SPEED_FACTOR,
-                                       fluid.sound_speed >= SOUND_SPEED_FACTOR * max_particle_speed,
-                                       "speed of sound / max particle speed >= 10"),
         "front_monotonic": _check(max_retreat, dx, max_retreat <= dx,
                                   "largest retreat of the front below its running maximum (m) <= one cell"),
-        "stable": _check(unstable, False, not unstable, "simulation stayed finite"),
+        **_flow_checks(fluid, max_particle_speed, unstable),
     }
     result = {
         "case": "dam_break", "dim": 2,
@@ -416,10 +423,7 @@ def hydrostatic(cells_per_depth: int = 40, dim: int = 2, depth_m: float = 0.1, w
                                  "max |M(t) - M(0)| (kg), exact; active particle count constant"),
         "kinetic_energy_decays": _check(ke_final / ke_peak if ke_peak > 0 else 0.0, 0.01,
                                         ke_final < 0.01 * ke_peak, "final / peak kinetic energy"),
-        "sound_speed_10x_flow": _check(fluid.sound_speed / max(vmax), SOUND_SPEED_FACTOR,
-                                       fluid.sound_speed >= SOUND_SPEED_FACTOR * max(vmax),
-                                       "speed of sound / max particle speed >= 10"),
-        "stable": _check(unstable, False, not unstable, "simulation stayed finite"),
+        **_flow_checks(fluid, max(vmax), unstable),
     }
     result = {
         "case": "hydrostatic", "dim": dim,
@@ -587,10 +591,7 @@ def flotation_single_dim(dim: int = 2, density_ratios: Sequence[float] = (0.3, 0
         f"draft_within_one_cell_{dim}d": _check(worst / dx, 1.0, worst < dx,
                                                "max |draft - ratio*size| in cells (< 1)"),
         f"upright_{dim}d": _check(worst_tilt, 0.1, worst_tilt < 0.1, "max tilt after settling (rad)"),
-        f"sound_speed_10x_flow_{dim}d": _check(fluid.sound_speed / max(vmax), SOUND_SPEED_FACTOR,
-                                               fluid.sound_speed >= SOUND_SPEED_FACTOR * max(vmax),
-                                               "speed of sound / max particle speed >= 10"),
-        f"stable_{dim}d": _check(unstable, False, not unstable, "simulation stayed finite"),
+        **_flow_checks(fluid, max(vmax), unstable, f"_{dim}d"),
     }
     result = {
         "case": "flotation", "dim": dim,
@@ -730,10 +731,7 @@ def rigidity_single_dim(dim: int = 2, cells_per_size: int = 8, duration_s: float
         f"rigid_{dim}d": _check(max_err, 1e-3, max_err < 1e-3, "max relative pairwise distance error"),
         f"rotated_{dim}d": _check(accumulated, min_rotation_rad, accumulated > min_rotation_rad,
                                   "accumulated rotation in the fluid (rad): the body really tumbled"),
-        f"sound_speed_10x_flow_{dim}d": _check(fluid.sound_speed / max(vmax), SOUND_SPEED_FACTOR,
-                                               fluid.sound_speed >= SOUND_SPEED_FACTOR * max(vmax),
-                                               "speed of sound / max particle speed >= 10"),
-        f"stable_{dim}d": _check(unstable, False, not unstable, "simulation stayed finite"),
+        **_flow_checks(fluid, max(vmax), unstable, f"_{dim}d"),
     }
     result = {
         "case": "rigidity", "dim": dim,
