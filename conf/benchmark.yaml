@@ -1,5 +1,8 @@
 # Simulator throughput benchmark: python recipes/benchmark.py scene=paper2d num_envs=8 steps=50 out=bench.json
+# Env throughput (observations, rewards and resets included):
+#   python recipes/benchmark.py env=scoop_balls quality=paper num_envs=1 steps=50 out=bench.json
 defaults:
+  - env: null           # config group conf/env/: env=scoop_balls times that env instead of a scene
   - _self_
   - override hydra/job_logging: stdout  # log to the console only: no benchmark.log file
 
@@ -14,7 +17,7 @@ arch: cpu             # cpu | cuda | gpu | auto
 threads: null         # CPU worker threads; null: all cores available to the process
 schedule: auto        # auto | env_parallel | particle_parallel
 seed: 0               # initial states and spoon actions
-quality: null         # override the scene's resolution factor (null: the scene's own)
+quality: null         # scene: resolution factor (null: the scene's own); env: paper | small (null: the env config's)
 fast_compile: false   # Taichi without advanced optimisations (faster compile, slower kernels; tests)
 
 hydra:

@@ -1,6 +1,7 @@
-"""Simulator throughput of a named scene.
+"""Simulator throughput of a named scene, or of a benchmark env with its observations.
 
     python recipes/benchmark.py scene=paper2d num_envs=8 steps=50 out=bench.json
+    python recipes/benchmark.py env=scoop_balls quality=paper num_envs=1 steps=50 out=bench.json
 
 Prints one JSON object (and writes it to ``out`` if given)::
 
@@ -20,6 +21,13 @@ pool); ``active_particles_per_env`` the mean number simulated when timing starte
 ``cpu_per_wall`` (CPU time of the process over wall time: the number of busy threads, 1.0 when
 the work ran serially), ``warmup_steps``, ``compile_s`` (the first step), ``unstable_envs`` and,
 for spout scenes, ``active_fluid_per_env`` and ``pool_per_env``.
+
+With ``env=<name>`` (one of :data:`fsc_torchrl.envs.ENVS`) the TorchRL env is timed instead: each
+step is ``env.step_and_maybe_reset`` with uniform random actions, as a collector would run it, so
+the time includes the task's observation, reward and metrics, the sampled ``fluid_velocity`` field
+and the resets of finished episodes. ``quality`` is then the env's ``paper``/``small`` preset and
+``scene`` reports the env name; extras ``env``, ``observation_dim``, ``fluid_velocity_shape`` and
+``episodes_ended``.
 """
 
 import json
@@ -33,7 +41,8 @@ import time
 import hydra
 import numpy as np
 import taichi as ti
-from omegaconf import DictConfig
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
 
 from fsc_torchrl.sim import MPMSolver, init_taichi
 from fsc_torchrl.sim.materials import Material
@@ -102,7 +111,101 @@ def warm_up(spec, solver: MPMSolver, step, warmup_steps, max_steps: int) -> tupl
     return n, counts
 
 
+def timed_steps(step, steps: int) -> tuple:
+    """Run ``step`` ``steps`` times; ``(per-step seconds, total seconds, CPU seconds)``."""
+    times = []
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
+    t_start = time.perf_counter()
+    for _ in range(steps):
+        t = time.perf_counter()
+        step()
+        ti.sync()
+        times.append(time.perf_counter() - t)
+    total = time.perf_counter() - t_start
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    cpu_s = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return times, total, cpu_s
+
+
+def timing_keys(times, total: float, cpu_s: float, num_envs: int) -> dict:
+    ms = 1000.0 * total / len(times)
+    if not math.isfinite(ms):
+        raise RuntimeError("timing failed")
+    return {
+        "ms_per_step": round(ms, 3),
+        "env_steps_per_s": round(num_envs * 1000.0 / ms, 2),
+        "ms_per_step_median": round(1000.0 * statistics.median(times), 3),
+        "ms_per_step_min": round(1000.0 * min(times), 3),
+        "ms_per_env_step": round(ms / num_envs, 3),
+        "cpu_per_wall": round(cpu_s / total, 2),  # busy threads on average (CPU): 1.0 = serial
+    }
+
+
+def run_env(cfg: DictConfig, name: str) -> dict:
+    """Time benchmark env ``name`` (observations included), see the module docstring. Its
+    options are ``cfg.env`` (conf/env/<name>.yaml with overrides); ``cfg.quality`` replaces the
+    env's quality."""
+    import torch
+
+    from fsc_torchrl.envs import make_env
+
+    if cfg.schedule != "auto":
+        raise ValueError(f"schedule={cfg.schedule!r} is for scenes; an env uses its task's schedule")
+    init_taichi(cfg.arch, threads=cfg.threads, fast_compile=bool(cfg.get("fast_compile", False)))
+    options = {k: v for k, v in OmegaConf.to_container(cfg.env, resolve=True).items() if k != "task"}
+    if cfg.get("quality") is not None:
+        options["quality"] = str(cfg.quality)
+    num_envs = int(cfg.num_envs)
+    env = make_env(name, num_envs=num_envs, seed=int(cfg.seed), **options)
+    generator = torch.Generator().manual_seed(int(cfg.seed))
+    state = {"td": env.reset(), "ended": 0}
+
+    def step():
+        td = state["td"]
+        td.set("action", 2.0 * torch.rand(env.action_spec.shape, generator=generator) - 1.0)
+        out, state["td"] = env.step_and_maybe_reset(td)
+        state["ended"] += int(out["next", "done"].sum())
+
+    t0 = time.perf_counter()
+    step()
+    ti.sync()
+    compile_s = time.perf_counter() - t0
+    n_warm = DEFAULT_WARMUP if cfg.warmup_steps is None else int(cfg.warmup_steps)
+    for _ in range(n_warm):
+        step()
+    state["ended"] = 0
+    times, total, cpu_s = timed_steps(step, int(cfg.steps))
+    solver = env.solver
+    info = solver.describe()
+    result = {
+        "scene": name,
+        "num_envs": num_envs,
+        "substeps_per_step": int(solver.config.substeps),
+        "particles_per_env": int(solver.layout.capacity),
+        "grid": list(info["grid"]),
+        **timing_keys(times, total, cpu_s, num_envs),
+        "arch": info["arch"],
+        "threads": info["threads"],
+        "env": name,
+        "quality": env.task.config.quality,
+        "observation_dim": int(env.observation_spec["observation"].shape[-1]),
+        "fluid_velocity_shape": list(env.observation_spec["fluid_velocity"].shape[1:]),
+        "schedule": info["schedule"],
+        "dt": solver.config.dt,
+        "steps": int(cfg.steps),
+        "warmup_steps": n_warm,
+        "compile_s": round(compile_s, 3),
+        "episodes_ended": state["ended"],
+        "unstable_envs": int(solver.unstable.sum()),
+        "fast_compile": bool(cfg.get("fast_compile", False)),
+    }
+    assert set(REQUIRED_KEYS) <= set(result)
+    return result
+
+
 def run(cfg: DictConfig) -> dict:
+    if cfg.get("env") is not None:
+        return run_env(cfg, HydraConfig.get().runtime.choices["env"])
     if cfg.scene not in SCENES:
         raise ValueError(f"unknown scene {cfg.scene!r}; valid: {sorted(SCENES)}")
     if int(cfg.num_envs) < 1 or int(cfg.steps) < 1:
@@ -127,18 +230,7 @@ def run(cfg: DictConfig) -> dict:
     n_warm, counts = warm_up(spec, solver, step, cfg.warmup_steps, int(cfg.max_warmup_steps))
     ti.sync()
 
-    times = []
-    r0 = resource.getrusage(resource.RUSAGE_SELF)
-    t_start = time.perf_counter()
-    for _ in range(int(cfg.steps)):
-        t = time.perf_counter()
-        step()
-        ti.sync()
-        times.append(time.perf_counter() - t)
-    total = time.perf_counter() - t_start
-    r1 = resource.getrusage(resource.RUSAGE_SELF)
-    cpu_s = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    ms = 1000.0 * total / int(cfg.steps)
+    times, total, cpu_s = timed_steps(step, int(cfg.steps))
     info = solver.describe()
     result = {
         "scene": cfg.scene,
@@ -146,16 +238,11 @@ def run(cfg: DictConfig) -> dict:
         "substeps_per_step": int(config.substeps),
         "particles_per_env": int(layout.capacity),
         "grid": list(info["grid"]),
-        "ms_per_step": round(ms, 3),
-        "env_steps_per_s": round(int(cfg.num_envs) * 1000.0 / ms, 2),
+        **timing_keys(times, total, cpu_s, int(cfg.num_envs)),
         "arch": info["arch"],
         "threads": info["threads"],
         # extras
-        "ms_per_step_median": round(1000.0 * statistics.median(times), 3),
-        "ms_per_step_min": round(1000.0 * min(times), 3),
-        "ms_per_env_step": round(ms / int(cfg.num_envs), 3),
         "schedule": info["schedule"],
-        "cpu_per_wall": round(cpu_s / total, 2),  # busy threads on average (CPU): 1.0 = serial
         "dt": config.dt,
         "quality": spec.quality,
         "steps": int(cfg.steps),
@@ -171,8 +258,6 @@ def run(cfg: DictConfig) -> dict:
     else:
         result["active_particles_per_env"] = int(round(float(np.mean(
             [np.sum(solver.particles(b)["active"]) for b in range(solver.num_envs)]))))
-    if not math.isfinite(ms):
-        raise RuntimeError("timing failed")
     assert set(REQUIRED_KEYS) <= set(result)
     return result
 

@@ -124,3 +124,17 @@ def test_benchmark_recipe_end_to_end(tmp_path):
     assert printed["ms_per_step"] > 0 and printed["env_steps_per_s"] > 0
     assert printed["arch"] == "cpu" and printed["threads"] >= 1 and printed["unstable_envs"] == 0
     assert not (tmp_path / ".hydra").exists() and not list(tmp_path.rglob("*.log"))  # Hydra did not litter
+
+
+def test_benchmark_recipe_times_an_env_with_its_observations(tmp_path):
+    cmd = [sys.executable, str(REPO / "recipes" / "benchmark.py"), "env=scoop_balls", "quality=small", "num_envs=2",
+           "steps=3", "warmup_steps=0", "fast_compile=true", "out=env.json"]
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    printed = json.loads((tmp_path / "env.json").read_text())
+    assert KEYS <= set(printed)  # the scene benchmark's keys
+    assert printed["env"] == printed["scene"] == "scoop_balls" and printed["quality"] == "small"
+    assert printed["grid"] == [64, 64] and printed["fluid_velocity_shape"] == [2, 64, 64]
+    assert printed["observation_dim"] == 26 and printed["num_envs"] == 2 and printed["steps"] == 3
+    assert printed["env_steps_per_s"] == pytest.approx(2 * 1000.0 / printed["ms_per_step"], rel=1e-2)
