@@ -9,3 +9,4 @@ weights: [2.0, 0.25, 0.25]  # w1 position, w2 velocity, w3 angle
 min_balls_for_rest: 2     # gate I(#in >= 2) of the velocity and angle terms
 rigid_balls: true         # false: soft elastic balls (the authors' code)
 ball_density: 1.8         # kg/m^2 (fluid: 3.2)
+slab_speed: 2.0           # m/s: each fluid slab starts at U[-slab_speed, slab_speed] (0: fluid at rest)

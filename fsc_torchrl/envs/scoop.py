@@ -53,6 +53,9 @@ class ScoopConfig:
     rigid_balls: bool = True  #: shape-matched balls; False: soft elastic balls (as the authors)
     ball_density: float = 1.8  #: kg/m^2
     soft_ball_youngs_modulus: float = 1400.0  #: Pa m, for rigid_balls=False
+    #: each of the two fluid slabs starts moving horizontally at U[-slab_speed, slab_speed] (m/s),
+    #: as in the reference; 0 starts the fluid at rest
+    slab_speed: float = 2.0
 
     def __post_init__(self):
         if self.quality not in QUALITIES:
@@ -61,6 +64,8 @@ class ScoopConfig:
             raise ValueError(f"n_bad must be in 1..{len(TARGET_BALL_CENTERS) - 1}, got {self.n_bad}")
         if int(self.max_steps) != self.max_steps or self.max_steps < 1:
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+        if not (np.isfinite(self.slab_speed) and self.slab_speed >= 0):
+            raise ValueError(f"slab_speed must be >= 0 (m/s), got {self.slab_speed!r}")
 
 
 class ScoopTask(FluidTask):
@@ -68,7 +73,8 @@ class ScoopTask(FluidTask):
         self.config = config
         soft = None if config.rigid_balls else ElasticMaterial(
             density=config.ball_density, youngs_modulus=config.soft_ball_youngs_modulus, poisson_ratio=0.2)
-        scene = ScoopScene(quality=QUALITIES[config.quality], ball_density=config.ball_density, soft_balls=soft)
+        scene = ScoopScene(quality=QUALITIES[config.quality], ball_density=config.ball_density, soft_balls=soft,
+                           slab_speed=float(config.slab_speed))
         if config.target_balls:
             scene = replace(scene, ball_centers=TARGET_BALL_CENTERS)
         self.scene = scene
