@@ -6,10 +6,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import fsc_torchrl.envs  # noqa: F401  (registers the ids)
-from fsc_torchrl.envs import gym_id
+from fsc_torchrl.envs import ENVS, gym_id
 
 
-@pytest.mark.parametrize("name", ["scoop_balls", "scoop_target_balls", "squeeze_single_wall"])
+@pytest.mark.parametrize("name", ENVS)
 def test_gymnasium_env_checker(name):
     env = gymnasium.make(gym_id(name), render_mode="rgb_array", render_width=64)
     check_env(env.unwrapped, skip_render_check=False)
