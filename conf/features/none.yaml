@@ -1,0 +1,2 @@
+# No fluid features: the state is (d q) only (the encoder ablation).
+kind: none
