@@ -9,36 +9,73 @@ from fsc_torchrl.envs import make_env
 from fsc_torchrl.envs.heuristics import make_heuristic
 
 
-def test_scoop_heuristic_beats_random():
-    # measured (small quality, 8 envs, seed 0, 150 steps): heuristic 110.7 per env, random actions
-    # 41.4 / 41.7 / 23.8 over torch seeds 0 / 1 / 2
-    env = make_env("scoop_balls", num_envs=8, seed=0)
-    returns = {}
-    for name, policy in (("heuristic", make_heuristic(env)), ("random", RandomPolicy(env.action_spec))):
-        env.set_seed(0)
-        torch.manual_seed(0)
-        td = env.rollout(150, policy, break_when_any_done=False)
-        returns[name] = td["next", "reward"].sum(1).mean().item()
-    assert returns["heuristic"] > 2 * returns["random"] + 20, returns
+def _mean_returns(env, seeds) -> dict:
+    """Mean episode return of the heuristic and of uniform random actions over ``seeds`` x
+    ``num_envs`` episodes (each env seeded by ``env.set_seed``)."""
+    out = {}
+    for name in ("heuristic", "random"):
+        returns = []
+        for seed in seeds:
+            env.set_seed(seed)
+            torch.manual_seed(seed)
+            policy = make_heuristic(env) if name == "heuristic" else RandomPolicy(env.action_spec)
+            td = env.rollout(env.task.max_steps, policy, break_when_any_done=False)
+            returns.append(td["next", "reward"].sum(1).mean().item())
+        out[name] = float(np.mean(returns))
+    return out
 
 
-def test_scoop_heuristic_dips_then_brings_the_spoon_upright_to_the_goal():
+# Measured over 64 episodes (seeds 100-107 x 8 envs, small quality; mean +- standard error):
+#   scoop_balls            heuristic 114.7 +- 17.9   random  58.1 +- 10.6
+# and over 32 episodes (seeds 100-103):
+#   squeeze_double_walls   heuristic 700.4 +- 57.0   random 322.6 +- 60.8
+#   squeeze_target_balls   heuristic 354.4 +- 32.1   random  61.9 +- 24.3
+# The tests below use 16 of those episodes (seeds 100, 101); the margins are about half the
+# measured gaps. squeeze_single_wall is checked in test_squeeze.py.
+@pytest.mark.slow
+@pytest.mark.parametrize("name, margin", [
+    ("scoop_balls", 25.0),
+    ("squeeze_double_walls", 150.0),
+    ("squeeze_target_balls", 120.0),
+])
+def test_heuristic_beats_random(name, margin):
+    env = make_env(name, num_envs=8, seed=0)
+    returns = _mean_returns(env, seeds=(100, 101))
+    print(name, returns)
+    assert returns["heuristic"] > returns["random"] + margin, returns
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "known gap: on scoop_target_balls the heuristic is not clearly better than random actions "
+    "(64 episodes: 1.1 +- 10.9 vs -4.3 +- 6.7): the balls follow the sloshing flow almost like "
+    "tracers and a cavity-wide column holds ~1.3 balls, mostly bad ones"))
+def test_heuristic_beats_random_on_scoop_target_balls():
+    env = make_env("scoop_target_balls", num_envs=8, seed=0)
+    returns = _mean_returns(env, seeds=(100, 101))
+    assert returns["heuristic"] > returns["random"] + 20.0, returns
+
+
+def test_scoop_heuristic_plunges_to_the_floor_then_holds_upright_at_the_goal():
     env = make_env("scoop_balls", num_envs=2, seed=0)
     policy = make_heuristic(env)
     td = env.reset()
-    lowest, dist = [], []
+    bottoms, dist = [], []
     for t in range(env.task.max_steps):
         td = policy(td)
         assert td["action"].shape == (2, 3) and td["action"].abs().max() <= 1.0
         td = env.step(td)["next"]
         spoon = env.solver.driver_state()
-        lowest.append(spoon["center"][:, 0, 1].copy())
+        bottoms.append(spoon["center"][:, 0, 1] + policy.bottom)
         dist.append(np.linalg.norm(spoon["center"][:, 0] - np.array(env.task.config.goal), axis=1))
-    lowest = np.array(lowest)
-    assert (lowest[: policy.dip_steps].min(0) < 0.5).all()  # it dipped into the fluid
-    dist = np.array(dist)
-    assert (dist[-1] < 0.25).all() and (dist[-1] < 0.5 * dist[policy.dip_steps]).all()  # and heads back to the goal
-    assert (np.abs(env.solver.driver_state()["angle"][:, 0]) < 0.2).all()  # upright
+    bottoms, dist = np.array(bottoms), np.array(dist)
+    assert (bottoms.min(0) < policy.floor + policy.floor_gap + 0.01).all()  # it dived to the floor
+    assert (dist[-1] < 0.05).all()  # and holds the spoon at the goal
+    assert (np.abs(env.solver.driver_state()["angle"][:, 0]) < 0.1).all()  # upright
+    # a new episode dives again
+    env.reset()
+    policy(td)
+    assert not policy._rising.any()
 
 
 def test_unknown_family_has_no_heuristic():

@@ -110,7 +110,7 @@ def test_target_balls_bad_vector_redrawn_per_reset():
         td = env.reset()
         c = td["observation"][:, -5:].numpy()
         assert set(np.unique(c)) <= {0.0, 1.0} and (c.sum(1) == 2).all()
-        np.testing.assert_array_equal(c.astype(bool), env.task.bad)
+        np.testing.assert_array_equal(c.astype(bool), env.task.bad_balls)
         draws.append(c)
     assert any(not np.array_equal(draws[0], d) for d in draws[1:])
     td = zero_step(env, td)

@@ -13,44 +13,60 @@ from .base import FluidSolidEnv
 
 
 class ScoopHeuristic:
-    """Dip the spoon's cavity under a ball, then lift it slowly and upright to the goal.
+    """Plunge the spoon to the floor under the balls, then rise straight up and hold at the goal.
 
-    For ``dip_steps`` steps the spoon is driven (PD control on its centre) so that its cavity
-    sits ``dip_depth`` below the ball nearest to the cavity; afterwards it is driven to the
-    task's goal with softer gains and zero angle. Gains are in 1/s^2 and 1/s; actions are the PD accelerations divided by the
-    task's acceleration scales and clipped to [-1, 1].
+    The balls behave almost like tracers of the sloshing flow (a spoon coming at a ball from the
+    side pushes it away with its bow wave), so the heuristic does not chase one: it keeps the
+    cavity under the mean x of the balls (target variant: under the good ball whose cavity-wide
+    column holds the most good minus bad balls) while it dives at
+    ``speed`` until the spoon's bottom is within ``floor_gap`` of the floor, then rises at
+    ``speed``, lifting the column of fluid above the cavity with the balls in it, and once at the
+    goal's height holds the spoon at the goal (PD control), upright. Vertical speeds are tracked
+    with a proportional acceleration that closes the error in ``response_steps`` steps; gains
+    are in 1/s^2 and 1/s; actions are accelerations divided by the task's acceleration scales,
+    clipped to [-1, 1].
     """
 
-    def __init__(self, env: FluidSolidEnv, dip_steps: int = 60, dip_depth: float = 0.1,
-                 kp: float = 60.0, kd: float = 12.0, kp_angle: float = 80.0, kd_angle: float = 16.0,
-                 lift_kp: float = 10.0, lift_kd: float = 6.0):
+    def __init__(self, env: FluidSolidEnv, speed: float = 3.0, floor_gap: float = 0.03,
+                 response_steps: float = 3.0, kp: float = 60.0, kd: float = 12.0,
+                 kp_angle: float = 80.0, kd_angle: float = 16.0):
         self.env, self.task = env, env.task
-        self.dip_steps, self.dip_depth = dip_steps, dip_depth
+        self.speed, self.floor_gap, self.response_steps = speed, floor_gap, response_steps
         self.kp, self.kd, self.kp_angle, self.kd_angle = kp, kd, kp_angle, kd_angle
-        self.lift_kp, self.lift_kd = lift_kp, lift_kd
-        lo, hi = self.task.scene.spoon.cavity
-        self.cavity_offset = np.array([(lo[0] + hi[0]) / 2, lo[1]])  # cavity bottom centre, spoon frame
+        scene = self.task.scene
+        lo, hi = scene.spoon.cavity
+        self.cavity_x = 0.5 * (lo[0] + hi[0])  # cavity centre along the spoon's x (spoon frame)
+        self.half_width = 0.5 * (hi[0] - lo[0])
+        self.bottom = lo[1] - scene.spoon.thickness  # spoon bottom below its centre (spoon frame)
+        self.floor = scene.domain.interior_lo[1]
+        self._rising = np.zeros(env.num_envs, dtype=bool)  # per env: dived, now rising
+
+    def _target_x(self, x: np.ndarray, bad) -> np.ndarray:
+        """``[B]``: the mean x of the balls, or (target variant) the x of the good ball whose
+        cavity-wide column holds the most good minus bad balls."""
+        if bad is None:
+            return x.mean(axis=1)
+        column = np.abs(x[:, :, None] - x[:, None, :]) < self.half_width  # [B, candidate, ball]
+        score = np.where(bad, -np.inf, (column * np.where(bad, -1.0, 1.0)[:, None, :]).sum(axis=-1))
+        return x[np.arange(len(x)), np.argmax(score, axis=1)]
 
     def actions(self) -> np.ndarray:
-        solver, scene = self.env.solver, self.task.scene
+        solver, scene, cfg = self.env.solver, self.task.scene, self.task.config
         spoon, balls = solver.driver_state(), solver.body_state()["position"]
         c, v = spoon["center"][:, 0], spoon["velocity"][:, 0]
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
-        # aim the cavity under the (good) ball nearest to it (the spoon pushes the others away anyway)
-        cavity = c + np.einsum("bij,j->bi", spoon["rotation"][:, 0], self.cavity_offset)
-        dist = np.linalg.norm(balls - cavity[:, None], axis=-1)
-        bad = self.task.bad_balls
-        if bad is not None:  # target variant: go for a good ball
-            dist = np.where(bad, np.inf, dist)
-        nearest = balls[np.arange(len(c)), np.argmin(dist, axis=1)]
-        dip_target = nearest - self.cavity_offset - np.array([0.0, self.dip_depth])
-        goal = np.broadcast_to(np.asarray(self.task.config.goal), c.shape)
-        dipping = (self.env.steps < self.dip_steps)[:, None]
-        target = np.where(dipping, dip_target, goal)
-        kp, kd = np.where(dipping, self.kp, self.lift_kp), np.where(dipping, self.kd, self.lift_kd)
-        accel = kp * (target - c) - kd * v
+        self._rising &= self.env.steps > 0  # a new episode dives again
+        self._rising |= c[:, 1] + self.bottom < self.floor + self.floor_gap
+        balls_x = self._target_x(balls[..., 0], self.task.bad_balls)
+        goal = np.asarray(cfg.goal)
+        at_goal = self._rising & (c[:, 1] >= goal[1])
+        target_x = np.where(at_goal, goal[0], balls_x - self.cavity_x)
+        ax = self.kp * (target_x - c[:, 0]) - self.kd * v[:, 0]
+        vy = np.where(self._rising, self.speed, -self.speed)
+        ay = np.where(at_goal, self.kp * (goal[1] - c[:, 1]) - self.kd * v[:, 1],
+                      (vy - v[:, 1]) / (self.response_steps * solver.config.control_dt))
         alpha = -self.kp_angle * angle - self.kd_angle * omega
-        action = np.concatenate([accel / scene.accel_scale, (alpha / scene.angular_accel_scale)[:, None]], axis=1)
+        action = np.stack([ax / scene.accel_scale, ay / scene.accel_scale, alpha / scene.angular_accel_scale], axis=1)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
@@ -65,7 +81,11 @@ class SqueezeHeuristic:
     without being dragged sideways); otherwise squeeze them in at full speed (the surface rises
     over the posts and the walls push the balls towards the centre). Each wall tracks its target
     speed with a proportional acceleration that closes the error in ``response_steps`` steps.
-    It ignores which balls are bad (target variant).
+
+    Target variant (two walls): squeeze with the wall on the good balls' side only (the side of
+    the mean x of the good balls not yet in the net, relative to the bad ones), so the good balls
+    are pushed over the opening while the bad ones are pushed away from it, towards the open
+    wall; release only while a good ball and no bad ball floats over the opening.
     """
 
     def __init__(self, env: FluidSolidEnv, release_speed: float = 0.25, response_steps: float = 3.0):
@@ -76,15 +96,32 @@ class SqueezeHeuristic:
         task, solver = self.task, self.env.solver
         cfg = task.config
         pos = solver.body_state()["position"]  # [B, n, 2]
+        b = solver.num_envs
         in_net = task.in_net if task.in_net is not None else np.zeros(pos.shape[:2], dtype=bool)
         (lo, _), (hi, _) = cfg.net_interior
         r = cfg.ball_radius
         over = (pos[..., 0] > lo + 0.5 * r) & (pos[..., 0] < hi - 0.5 * r) & ~in_net
-        inward_target = np.where(over.any(axis=1), -self.release_speed, cfg.max_speed)  # [B], + = inward
+        squeezing = np.ones((b, cfg.n_walls), dtype=bool)  # which walls squeeze when not releasing
+        bad = task.bad_balls
+        if bad is None:
+            release = over.any(axis=1)
+        else:
+            release = (over & ~bad).any(axis=1) & ~(over & bad).any(axis=1)
+            if cfg.n_walls == 2:
+                x, out = pos[..., 0], ~in_net
+                good, bad_out = out & ~bad, out & bad
+                good_x = (x * good).sum(axis=1) / np.maximum(good.sum(axis=1), 1)
+                bad_x = (x * bad_out).sum(axis=1) / np.maximum(bad_out.sum(axis=1), 1)
+                # the right wall when the good balls are right of the bad ones (or either group is all in)
+                right_side = (good_x >= bad_x) | ~good.any(axis=1) | ~bad_out.any(axis=1)
+                squeezing = np.stack([~right_side, right_side], axis=1)
+        # inward speed per wall (+ = inward): release slowly, else squeeze or open at full speed
+        inward_speed = np.where(release[:, None], -self.release_speed,
+                                np.where(squeezing, cfg.max_speed, -cfg.max_speed))
         inward = np.array([1.0, -1.0][: cfg.n_walls])  # +x is inward for the left wall, -x for the right
-        target = inward_target[:, None] * inward[None, :]
+        target = inward_speed * inward[None, :]
         accel = (target - solver.wall_state()["velocity"]) / (self.response_steps * solver.config.control_dt)
-        return np.clip(accel / cfg.accel_scale, -1.0, 1.0).astype(np.float32).reshape(solver.num_envs, cfg.n_walls)
+        return np.clip(accel / cfg.accel_scale, -1.0, 1.0).astype(np.float32).reshape(b, cfg.n_walls)
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         return td.set("action", torch.as_tensor(self.actions(), device=td.device))

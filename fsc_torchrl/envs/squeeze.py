@@ -296,9 +296,10 @@ class SqueezeTask(FluidTask):
                 self._bad[i, rng.choice(self.n_balls, self.config.n_bad, replace=False)] = True
 
     @property
-    def bad(self) -> Optional[np.ndarray]:
-        """``[B, n_balls]`` bool: the bad balls (target variant; all False otherwise)."""
-        return None if self._bad is None else self._bad.copy()
+    def bad_balls(self) -> Optional[np.ndarray]:
+        """``[B, n_balls]`` bool: the bad balls of the target variant (None before the first
+        reset or without targets), as :attr:`ScoopTask.bad_balls`."""
+        return self._bad.copy() if self._bad is not None and self.config.target_balls else None
 
     @property
     def in_net(self) -> Optional[np.ndarray]:
