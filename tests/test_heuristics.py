@@ -31,7 +31,9 @@ def _mean_returns(env, seeds) -> dict:
 #   squeeze_double_walls   heuristic 700.4 +- 57.0   random 322.6 +- 60.8
 #   squeeze_target_balls   heuristic 354.4 +- 32.1   random  61.9 +- 24.3
 # The tests below use 16 of those episodes (seeds 100, 101); the margins are about half the
-# measured gaps. squeeze_single_wall is checked in test_squeeze.py.
+# measured gaps. squeeze_single_wall is checked in test_squeeze.py. On scoop_target_balls the
+# heuristic is not clearly better than random actions (64 episodes: 1.1 +- 10.9 vs -4.3 +- 6.7;
+# an open point of the tracker), so it has no such test.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, margin", [
     ("scoop_balls", 25.0),
@@ -43,17 +45,6 @@ def test_heuristic_beats_random(name, margin):
     returns = _mean_returns(env, seeds=(100, 101))
     print(name, returns)
     assert returns["heuristic"] > returns["random"] + margin, returns
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap: on scoop_target_balls the heuristic is not clearly better than random actions "
-    "(64 episodes: 1.1 +- 10.9 vs -4.3 +- 6.7): the balls follow the sloshing flow almost like "
-    "tracers and a cavity-wide column holds ~1.3 balls, mostly bad ones"))
-def test_heuristic_beats_random_on_scoop_target_balls():
-    env = make_env("scoop_target_balls", num_envs=8, seed=0)
-    returns = _mean_returns(env, seeds=(100, 101))
-    assert returns["heuristic"] > returns["random"] + 20.0, returns
 
 
 def test_scoop_heuristic_plunges_to_the_floor_then_holds_upright_at_the_goal():
