@@ -217,6 +217,24 @@ def test_collider_stops_rigid_body_but_lets_fluid_through():
     assert (p["x"][fluid, 1] < 0.45).mean() > 0.8  # the fluid fell through it
 
 
+def test_rigid_body_thrown_at_a_wall_stays_inside_the_domain():
+    # a spinning box flung into the lower-left corner: its particles are held one cell beyond
+    # the wall planes like every other particle (shape matching moves the body as a whole)
+    dom = Domain((1.0, 1.0), dx=1 / 32)
+    sb = SceneBuilder(dom, FLUID, rng=np.random.default_rng(0))
+    sb.add_body(geometry.sample_shape(geometry.Box((0.06, 0.03)), (0.2, 0.2), 1 / 64, 2), density=2.0,
+                velocity=(-8.0, -8.0), angular_velocity=20.0)
+    layout, state = sb.build()
+    s = MPMSolver(layout, CONFIG, num_envs=1)
+    s.reset([state])
+    lowest = []
+    for _ in range(20):
+        s.step()
+        lowest.append(s.particles(0)["x"][: layout.bodies[0].n_particles].min(axis=0))
+    assert (np.array(lowest) >= np.array(dom.hold_lo) - 1e-5).all(), (np.min(lowest, axis=0), dom.hold_lo)
+    assert not s.unstable.any()
+
+
 def test_spout_emits_recycles_and_never_blocks_on_a_full_pool():
     dom = Domain((1.0, 1.0), dx=1 / 32)
     sb = SceneBuilder(dom, FLUID)
