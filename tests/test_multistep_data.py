@@ -10,11 +10,12 @@ import torch
 from tensordict import TensorDict
 
 from torchrl.collectors import Collector
-from torchrl.data import Bounded, Categorical, Composite, LazyTensorStorage, ReplayBuffer, Unbounded
-from torchrl.envs import EnvBase, StepCounter, TransformedEnv
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.envs import StepCounter, TransformedEnv
 from torchrl.modules import RandomPolicy
 
 from fsc_torchrl.data import NStepTransitionBuilder, next_level_key
+from countdown_env import CountdownEnv
 
 NEXT_MARK = 0.5
 NO_STEP = -1
@@ -205,40 +206,8 @@ def test_bad_input_raises():
 
 
 # -- with a real collector -----------------------------------------------------------------
-class CountdownEnv(EnvBase):
-    """Batched toy env: each sub-env terminates after its own horizon (3, 4, 5, ...)."""
-
-    def __init__(self, num_envs=3):
-        super().__init__(batch_size=torch.Size([num_envs]))
-        b = self.batch_size
-        self.horizon = torch.arange(3, 3 + num_envs)
-        self.observation_spec = Composite(observation=Unbounded(shape=(*b, 1)), shape=b)
-        self.action_spec = Bounded(-1.0, 1.0, shape=(*b, 1))
-        self.reward_spec = Unbounded(shape=(*b, 1))
-        flag = lambda: Categorical(2, shape=(*b, 1), dtype=torch.bool)
-        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=b)
-        self._t = torch.zeros(num_envs, dtype=torch.long)
-
-    def _reset(self, td, **kwargs):
-        mask = td.get("_reset").reshape(-1) if td is not None and "_reset" in td.keys() else torch.ones_like(self._t, dtype=torch.bool)
-        self._t = torch.where(mask, torch.zeros_like(self._t), self._t)
-        z = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
-        return TensorDict(observation=self._t[:, None].float(), done=z, terminated=z.clone(), truncated=z.clone(),
-                          batch_size=self.batch_size)
-
-    def _step(self, td):
-        self._t = self._t + 1
-        term = (self._t >= self.horizon)[:, None]
-        return TensorDict(observation=self._t[:, None].float(), reward=td["action"] + self._t[:, None],
-                          done=term, terminated=term.clone(), truncated=torch.zeros_like(term),
-                          batch_size=self.batch_size)
-
-    def _set_seed(self, seed):
-        return seed
-
-
 def test_collector_rows_follow_episodes_and_lose_nothing():
-    env = TransformedEnv(CountdownEnv(3), StepCounter(max_steps=4))  # env 1, 2 are truncated at 4
+    env = TransformedEnv(CountdownEnv(3, action_dim=1), StepCounter(max_steps=4))  # env 1, 2 are truncated at 4
     collector = Collector(env, RandomPolicy(env.action_spec), frames_per_batch=3 * 4, total_frames=3 * 4 * 5,
                           auto_register_policy_transforms=False)
     builder = NStepTransitionBuilder(2)

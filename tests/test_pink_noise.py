@@ -6,11 +6,12 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
 
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase, InitTracker, TransformedEnv
+from torchrl.data import Bounded
+from torchrl.envs import InitTracker, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from fsc_torchrl.modules import PinkNoiseModule, powerlaw_noise
+from countdown_env import CountdownEnv
 
 WIDE = 1e6  # action bounds that never clip, to look at the raw noise
 SLOPE_TOLERANCE = 0.2
@@ -91,40 +92,8 @@ def test_is_init_restarts_only_that_envs_sequence():
     torch.testing.assert_close(restarted[5:, 1], td["_pink_sequence"][1, :, :5].T)
 
 
-class CountdownEnv(EnvBase):
-    """Sub-env i terminates after 3 + i steps (partial auto-resets in a rollout)."""
-
-    def __init__(self, num_envs=3):
-        super().__init__(batch_size=torch.Size([num_envs]))
-        b = self.batch_size
-        self.horizon = torch.arange(3, 3 + num_envs)
-        self.observation_spec = Composite(observation=Unbounded(shape=(*b, 1)), shape=b)
-        self.action_spec = Bounded(-1.0, 1.0, shape=(*b, 2))
-        self.reward_spec = Unbounded(shape=(*b, 1))
-        flag = lambda: Categorical(2, shape=(*b, 1), dtype=torch.bool)
-        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=b)
-        self._t = torch.zeros(num_envs, dtype=torch.long)
-
-    def _reset(self, td, **kwargs):
-        mask = td.get("_reset").reshape(-1) if td is not None and "_reset" in td.keys() else torch.ones_like(self._t, dtype=torch.bool)
-        self._t = torch.where(mask, torch.zeros_like(self._t), self._t)
-        z = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
-        return TensorDict(observation=self._t[:, None].float(), done=z, terminated=z.clone(), truncated=z.clone(),
-                          batch_size=self.batch_size)
-
-    def _step(self, td):
-        self._t = self._t + 1
-        term = (self._t >= self.horizon)[:, None]
-        return TensorDict(observation=self._t[:, None].float(), reward=torch.zeros(*self.batch_size, 1),
-                          done=term, terminated=term.clone(), truncated=torch.zeros_like(term),
-                          batch_size=self.batch_size)
-
-    def _set_seed(self, seed):
-        return seed
-
-
 def test_sequence_follows_episodes_in_an_env_rollout():
-    env = TransformedEnv(CountdownEnv(3), InitTracker())
+    env = TransformedEnv(CountdownEnv(3, action_dim=2), InitTracker())
     zero_actor = TensorDictModule(lambda obs: torch.zeros(*obs.shape[:-1], 2), in_keys=["observation"], out_keys=["action"])
     noise = PinkNoiseModule(env.action_spec, sigma=0.1, seq_len=10, seed=4)
     data = env.rollout(12, TensorDictSequential(zero_actor, noise), break_when_any_done=False)
