@@ -1,0 +1,11 @@
+# 2-SD3 (paper Table 2 baseline): SD3 with the plain two-step return r + γ r' + γ² V(s'').
+name: 2sd3
+family: deterministic
+policy_delay: 1
+beta: 10.0
+policy_noise: 0.2
+noise_clip: 0.5
+importance_sampling: false
+loss_function: l2
+num_steps: 2
+operator: nstep           # the n-step return itself, no max

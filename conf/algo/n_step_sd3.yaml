@@ -1,0 +1,11 @@
+# B_{n-step}-SD3 (paper Fig. 7): the max over the 1..n-step targets (n = num_steps).
+name: n_step_sd3
+family: deterministic
+policy_delay: 1
+beta: 10.0
+policy_noise: 0.2
+noise_clip: 0.5
+importance_sampling: false
+loss_function: l2
+num_steps: 3              # the paper's B_3-step
+operator: max

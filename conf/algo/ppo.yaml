@@ -1,0 +1,13 @@
+# PPO (Schulman et al. 2017) through torchrl.objectives.ClipPPOLoss + GAE: on-policy, each
+# collector batch is used for `epochs` passes and then dropped (no replay of old data).
+name: ppo
+family: on_policy
+clip_epsilon: 0.2
+gae_lambda: 0.95
+epochs: 10                # passes over each collector batch
+minibatch_size: 64
+entropy_coeff: 0.0
+critic_coeff: 0.5
+loss_critic_type: l2
+normalize_advantage: true
+max_grad_norm: 0.5

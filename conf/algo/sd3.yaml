@@ -1,0 +1,11 @@
+# SD3 (Pan et al. 2020): twin actors and critics, Boltzmann-softmax value target
+# (fsc_torchrl.objectives.SD3Loss). K (the target samples) is the top-level `target_samples`.
+name: sd3
+family: deterministic
+policy_delay: 1           # the SD3 reference updates actors every step (reference notes C.3)
+beta: 10.0                # inverse temperature of the softmax (authors' scripts)
+policy_noise: 0.2
+noise_clip: 0.5
+importance_sampling: false  # authors' imps=0
+loss_function: l2
+num_steps: 1

@@ -1,0 +1,9 @@
+# TD3 (Fujimoto et al. 2018) through torchrl.objectives.TD3Loss: clipped double-Q target,
+# delayed actor and target updates.
+name: td3
+family: deterministic     # deterministic actor + additive exploration noise
+policy_delay: 2           # actor (and target) update every 2 critic updates
+policy_noise: 0.2         # target policy smoothing noise (std, action units)
+noise_clip: 0.5
+loss_function: l2         # MSE(Q1, y) + MSE(Q2, y), as the reference
+num_steps: 1              # levels per replay row (1: plain transitions)

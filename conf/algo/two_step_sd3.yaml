@@ -1,0 +1,12 @@
+# The paper's method: SD3 with the two-step max Bellman target
+# y = r + γ max(V(s'), r' + γ V(s'')) (fsc_torchrl.objectives.TwoStepSD3Loss).
+name: two_step_sd3
+family: deterministic
+policy_delay: 1
+beta: 10.0
+policy_noise: 0.2
+noise_clip: 0.5
+importance_sampling: false
+loss_function: l2
+num_steps: 2              # rows (s, a, s', a', s'') from NStepTransitionBuilder(2)
+operator: max             # max over the 1..n-step targets

@@ -1,0 +1,2 @@
+# No FEDG: one replay buffer, the task policy acts alone.
+enabled: false

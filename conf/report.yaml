@@ -1,0 +1,19 @@
+# Compare training runs: mean ± std convergence curves over seeds (one line per method, read
+# from the runs' CSV logs) and a Markdown table of final evaluation returns and task metrics.
+#   python recipes/report.py 'runs=[outputs/train/scoop_balls/*/*]'
+#   python recipes/report.py 'runs=[dir1,dir2,dir3]' out_dir=outputs/report/scoop
+defaults:
+  - override hydra/job_logging: stdout
+  - _self_
+
+runs: []              # run dirs or glob patterns (quote the list for the shell)
+group_by: [algo.name, exploration.kind, features.kind, fedg.enabled]  # runs equal on these are seeds of one method
+metric: eval/return   # the logged scalar plotted against env frames
+out_dir: outputs/report/${now:%Y-%m-%d_%H-%M-%S}  # convergence_<env>.png, comparison.md, comparison.json
+
+hydra:
+  run:
+    dir: outputs/report
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,50 @@
+"""A trained policy back from a checkpoint, with the config of the run that trained it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictModuleBase
+
+from .algorithms import Algorithm, make_algorithm
+from .checkpoint import load_checkpoint, resolve_checkpoint
+from .environment import EnvSpecs, specs_from_config
+
+
+@dataclass
+class LoadedAgent:
+    cfg: DictConfig  #: the training run's config
+    algorithm: Algorithm  #: its loss (trained and target networks) and value estimate
+    policy: TensorDictModuleBase  #: acting policy, no exploration noise (FEDG: the task policy in evaluation)
+    checkpoint: Path
+    frames: int
+    specs: EnvSpecs  #: the specs the networks were built for
+
+
+def load_agent(checkpoint, *, specs: Optional[EnvSpecs] = None, device: str = "cpu") -> LoadedAgent:
+    """Rebuild the networks of the run that wrote ``checkpoint`` (a run dir, a checkpoint folder
+    or its state.pt) and load their trained weights.
+
+    ``specs``: the specs of the env the agent will act in (default: the training env's, from its
+    config); a different observation size raises a ValueError.
+    """
+    path = resolve_checkpoint(checkpoint)
+    state = load_checkpoint(path, map_location=device)
+    cfg = OmegaConf.create(state["config"])
+    cfg.device = device
+    trained = specs_from_config(cfg)
+    if specs is not None and specs.observation_dim != trained.observation_dim:
+        raise ValueError(f"the agent of {path} was trained on {trained.observation_dim}-D observations "
+                         f"(env {cfg.env_name}, features={cfg.features.kind}) but this env gives {specs.observation_dim}-D ones")
+    algorithm = make_algorithm(cfg, specs or trained)
+    algorithm.load_state_dict(state["algorithm"])
+    policy = algorithm.policy
+    if cfg.fedg.enabled:
+        from ..modules import FEDGGuideSelector
+
+        policy = FEDGGuideSelector(policy, cfg.fedg.guide_prob, subgoal_atol=cfg.fedg.subgoal_atol)
+    return LoadedAgent(cfg=cfg, algorithm=algorithm, policy=policy, checkpoint=path,
+                       frames=int(state["counters"]["frames"]), specs=specs or trained)

@@ -1,0 +1,284 @@
+"""One learning algorithm per ``algo`` config: its loss module, optimisers, target updates and
+the update rule (delayed actor updates, PPO epochs), over the run's networks.
+
+=================  ===============================================  ======================
+algo               loss                                             replay rows
+=================  ===============================================  ======================
+``td3``            ``torchrl.objectives.TD3Loss``, policy delay 2    1-step
+``sd3``            :class:`~fsc_torchrl.objectives.SD3Loss`          1-step
+``two_step_sd3``   ``TwoStepSD3Loss(num_steps=2, operator="max")``   2-step (the paper)
+``n_step_sd3``     ``TwoStepSD3Loss(num_steps=n, operator="max")``   n-step
+``2sd3``           ``TwoStepSD3Loss(num_steps=2, operator="nstep")`` 2-step
+``sac``            ``torchrl.objectives.SACLoss`` (TanhNormal)       1-step
+``ppo``            ``torchrl.objectives.ClipPPOLoss`` + ``GAE``      none (on-policy)
+=================  ===============================================  ======================
+"""
+
+from __future__ import annotations
+
+from typing import Dict
+
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.objectives import ClipPPOLoss, SACLoss, SoftUpdate, TD3Loss
+from torchrl.objectives.value import GAE
+
+from .config import ALGOS, DETERMINISTIC, ON_POLICY, STOCHASTIC
+from .environment import EnvSpecs
+from .networks import make_actor, make_qvalue, make_state_value, make_stochastic_actor
+
+
+def _step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, max_grad_norm) -> None:
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if max_grad_norm is not None:
+        params = [p for group in optimizer.param_groups for p in group["params"]]
+        torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
+    optimizer.step()
+
+
+class Algorithm:
+    """What the training loop needs of an algorithm.
+
+    Attributes:
+        name: the ``algo.name``.
+        family: ``deterministic`` (additive exploration noise), ``stochastic`` or ``on_policy``.
+        loss: the TorchRL loss module (holds every trained and target parameter).
+        policy: the acting policy without exploration noise (the trained actor(s)).
+        num_steps: levels per replay row (``NStepTransitionBuilder(num_steps)``; 0: no replay).
+        num_updates: gradient updates done (actor delays count from it).
+    """
+
+    name: str
+    family: str
+    loss: torch.nn.Module
+    policy: TensorDictModuleBase
+    num_steps: int
+    optimizers: Dict[str, torch.optim.Optimizer]
+
+    def __init__(self) -> None:
+        self.num_updates = 0
+
+    @property
+    def on_policy(self) -> bool:
+        return self.family == ON_POLICY
+
+    def update(self, batch: TensorDictBase) -> Dict[str, float]:
+        """One gradient update on a replay batch; returns scalars to log."""
+        raise NotImplementedError
+
+    def q_value(self, td: TensorDictBase) -> torch.Tensor:
+        """``[*batch]`` value estimate of the (state, action) pairs in ``td`` (the mean of the
+        twin critics; PPO: the state value), for the estimation bias (paper Fig. 6)."""
+        loss = self.loss
+        params = loss.qvalue_network_params
+        values = []
+        with torch.no_grad():
+            for i in range(params.batch_size[0]):
+                with params[i].to_module(loss.qvalue_network):
+                    out = loss.qvalue_network(td.select(*loss.qvalue_network.in_keys, strict=False).clone())
+                values.append(out.get("state_action_value").squeeze(-1))
+        return torch.stack(values).mean(0)
+
+    def state_dict(self) -> dict:
+        return {
+            "loss": self.loss.state_dict(),
+            "optimizers": {k: opt.state_dict() for k, opt in self.optimizers.items()},
+            "num_updates": self.num_updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        for key, opt in self.optimizers.items():
+            opt.load_state_dict(state["optimizers"][key])
+        self.num_updates = int(state["num_updates"])
+
+
+class DeterministicActorCritic(Algorithm):
+    """TD3 and the SD3 family: a critic step every update, an actor step and a soft target
+    update every ``policy_delay`` updates (TD3: 2, the authors' SD3: 1), as in TorchRL's
+    sota-implementations/td3 (TorchRL losses leave delays to the training script)."""
+
+    family = DETERMINISTIC
+
+    def __init__(self, name: str, loss, policy, *, num_steps: int, policy_delay: int, lr_actor: float,
+                 lr_critic: float, tau: float, max_grad_norm=None) -> None:
+        super().__init__()
+        if int(policy_delay) != policy_delay or policy_delay < 1:
+            raise ValueError(f"algo.policy_delay must be a positive integer, got {policy_delay!r}")
+        self.name, self.loss, self.policy, self.num_steps = name, loss, policy, int(num_steps)
+        self.policy_delay = int(policy_delay)
+        self.max_grad_norm = max_grad_norm
+        self.optimizers = {
+            "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=lr_actor),
+            "critic": torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=lr_critic),
+        }
+        self.target_updater = SoftUpdate(loss, tau=tau)
+
+    def update(self, batch: TensorDictBase) -> Dict[str, float]:
+        value_loss, meta = self.loss.value_loss(batch)
+        _step(self.optimizers["critic"], value_loss, self.max_grad_norm)
+        out = {
+            "loss/qvalue": value_loss.item(),
+            "q/pred_value": meta["pred_value"].mean().item(),
+            "q/target_value": meta["target_value"].mean().item(),
+        }
+        if self.num_updates % self.policy_delay == 0:
+            actor_loss, _ = self.loss.actor_loss(batch)
+            _step(self.optimizers["actor"], actor_loss, self.max_grad_norm)
+            self.target_updater.step()
+            out["loss/actor"] = actor_loss.item()
+        self.num_updates += 1
+        return out
+
+
+class SoftActorCritic(Algorithm):
+    """SAC with TorchRL's SACLoss (v2: no state-value network), learned temperature."""
+
+    family = STOCHASTIC
+
+    def __init__(self, loss: SACLoss, policy, *, lr_actor, lr_critic, lr_alpha, tau, max_grad_norm=None):
+        super().__init__()
+        self.name, self.loss, self.policy, self.num_steps = "sac", loss, policy, 1
+        self.max_grad_norm = max_grad_norm
+        self.optimizers = {
+            "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=lr_actor),
+            "critic": torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=lr_critic),
+        }
+        if isinstance(loss.log_alpha, torch.nn.Parameter):
+            self.optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=lr_alpha)
+        self.target_updater = SoftUpdate(loss, tau=tau)
+
+    def update(self, batch: TensorDictBase) -> Dict[str, float]:
+        out = self.loss(batch)
+        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        # the actor loss reads detached critic parameters: one backward trains each part once
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        total.backward()
+        for opt in self.optimizers.values():
+            if self.max_grad_norm is not None:
+                torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], self.max_grad_norm)
+            opt.step()
+        self.target_updater.step()
+        self.num_updates += 1
+        return {"loss/qvalue": out["loss_qvalue"].item(), "loss/actor": out["loss_actor"].item(),
+                "loss/alpha": out["loss_alpha"].item(), "alpha": out["alpha"].item(), "entropy": out["entropy"].item()}
+
+
+class ProximalPolicyOptimization(Algorithm):
+    """PPO with TorchRL's ClipPPOLoss and GAE, as sota-implementations/ppo: each collector
+    batch gets fresh advantages, ``epochs`` passes in shuffled minibatches, and is dropped."""
+
+    family = ON_POLICY
+
+    def __init__(self, loss: ClipPPOLoss, advantage: GAE, policy, *, epochs: int, minibatch_size: int,
+                 lr_actor, lr_critic, max_grad_norm=None, device="cpu"):
+        super().__init__()
+        self.name, self.loss, self.policy, self.num_steps = "ppo", loss, policy, 0
+        self.advantage = advantage
+        self.epochs, self.minibatch_size = int(epochs), int(minibatch_size)
+        self.max_grad_norm = max_grad_norm
+        self.device = device
+        self.optimizers = {"ppo": torch.optim.Adam([
+            {"params": list(loss.actor_network_params.values(True, True)), "lr": lr_actor},
+            {"params": list(loss.critic_network_params.values(True, True)), "lr": lr_critic},
+        ])}
+
+    def update_on_policy(self, batch: TensorDictBase) -> Dict[str, float]:
+        """``epochs`` passes over one collector batch ``[num_envs, T]``."""
+        from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+
+        sums: Dict[str, float] = {}
+        count = 0
+        # a fresh on-policy buffer per batch: sampled without replacement, never reused
+        buffer = ReplayBuffer(storage=LazyTensorStorage(batch.numel(), device=self.device),
+                              sampler=SamplerWithoutReplacement(), batch_size=self.minibatch_size)
+        for _ in range(self.epochs):
+            with torch.no_grad():
+                self.advantage(batch)
+            buffer.empty()
+            buffer.extend(batch.reshape(-1))
+            for minibatch in buffer:
+                out = self.loss(minibatch)
+                total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", torch.zeros(()))
+                _step(self.optimizers["ppo"], total, self.max_grad_norm)
+                self.num_updates += 1
+                count += 1
+                for key in ("loss_objective", "loss_critic"):
+                    sums[f"loss/{key[5:]}"] = sums.get(f"loss/{key[5:]}", 0.0) + out[key].item()
+        return {k: v / max(count, 1) for k, v in sums.items()}
+
+    def q_value(self, td: TensorDictBase) -> torch.Tensor:
+        with torch.no_grad():
+            return self.loss.critic_network(td.select(*self.loss.critic_network.in_keys).clone()).get(
+                "state_value").squeeze(-1)
+
+
+# -- builders ---------------------------------------------------------------------------------------
+def _deterministic(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
+    from ..objectives import SD3Loss, TwinActorPolicy, TwoStepSD3Loss
+
+    algo, net, optim = cfg.algo, cfg.network, cfg.optim
+    actor = make_actor(specs.observation_dim, specs.action_spec, net, guide_bits)
+    critic = make_qvalue(specs.observation_dim, specs.action_spec, net, guide_bits)
+    if algo.name == "td3":
+        loss = TD3Loss(actor, critic, action_spec=specs.action_spec, policy_noise=algo.policy_noise,
+                       noise_clip=algo.noise_clip, loss_function=algo.loss_function)
+        policy = actor  # TD3Loss keeps the actor's own parameters (no stacking)
+    else:
+        common = dict(action_spec=specs.action_spec, num_samples=cfg.target_samples, beta=algo.beta,
+                      policy_noise=algo.policy_noise, noise_clip=algo.noise_clip,
+                      importance_sampling=algo.importance_sampling, loss_function=algo.loss_function)
+        if algo.name == "sd3":
+            loss = SD3Loss(actor, critic, **common)
+        else:
+            loss = TwoStepSD3Loss(actor, critic, num_steps=algo.num_steps, operator=algo.operator, **common)
+        policy = TwinActorPolicy(loss)  # the twin actors live stacked in the loss
+    loss.make_value_estimator(gamma=optim.gamma)
+    return DeterministicActorCritic(algo.name, loss, policy, num_steps=algo.num_steps, policy_delay=algo.policy_delay,
+                                    lr_actor=optim.lr_actor, lr_critic=optim.lr_critic, tau=optim.tau,
+                                    max_grad_norm=optim.max_grad_norm)
+
+
+def _sac(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
+    algo, net, optim = cfg.algo, cfg.network, cfg.optim
+    actor = make_stochastic_actor(specs.observation_dim, specs.action_spec, net)
+    critic = make_qvalue(specs.observation_dim, specs.action_spec, net)
+    loss = SACLoss(actor, critic, num_qvalue_nets=2, loss_function=algo.loss_function, alpha_init=algo.alpha_init,
+                   fixed_alpha=algo.fixed_alpha, target_entropy=algo.target_entropy, action_spec=specs.action_spec)
+    loss.make_value_estimator(gamma=optim.gamma)
+    return SoftActorCritic(loss, actor, lr_actor=optim.lr_actor, lr_critic=optim.lr_critic, lr_alpha=algo.lr_alpha,
+                           tau=optim.tau, max_grad_norm=optim.max_grad_norm)
+
+
+def _ppo(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
+    algo, net, optim = cfg.algo, cfg.network, cfg.optim
+    actor = make_stochastic_actor(specs.observation_dim, specs.action_spec, net, return_log_prob=True)
+    critic = make_state_value(specs.observation_dim, net)
+    loss = ClipPPOLoss(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_bonus=algo.entropy_coeff > 0,
+                       entropy_coeff=algo.entropy_coeff, critic_coeff=algo.critic_coeff,
+                       loss_critic_type=algo.loss_critic_type, normalize_advantage=algo.normalize_advantage)
+    advantage = GAE(gamma=optim.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False)
+    max_norm = algo.max_grad_norm if optim.max_grad_norm is None else optim.max_grad_norm
+    return ProximalPolicyOptimization(loss, advantage, actor, epochs=algo.epochs, minibatch_size=algo.minibatch_size,
+                                      lr_actor=optim.lr_actor, lr_critic=optim.lr_critic, max_grad_norm=max_norm,
+                                      device=cfg.device)
+
+
+_BUILDERS = {DETERMINISTIC: _deterministic, STOCHASTIC: _sac, ON_POLICY: _ppo}
+
+
+def make_algorithm(cfg: DictConfig, specs: EnvSpecs) -> Algorithm:
+    """The algorithm of ``cfg.algo`` over networks sized by ``specs`` (on ``cfg.device``)."""
+    if cfg.algo.name not in ALGOS:
+        raise ValueError(f"unknown algo {cfg.algo.name!r}; valid: {list(ALGOS)}")
+    family = cfg.algo.get("family")
+    if family not in _BUILDERS:
+        raise ValueError(f"algo {cfg.algo.name!r} has unknown family {family!r}; valid: {sorted(_BUILDERS)}")
+    guide_bits = int(cfg.fedg.num_bits) if cfg.fedg.enabled else 0
+    algorithm = _BUILDERS[family](cfg, specs, guide_bits)
+    algorithm.loss.to(cfg.device)
+    return algorithm

@@ -1,0 +1,131 @@
+"""Compare training runs (``recipes/report.py``): group runs into methods (runs that differ only
+in their seed), plot mean ± std convergence curves per env and tabulate final results.
+
+A run is a ``run_dir`` of ``recipes/train.py``: its ``config.yaml`` names the method, its
+``summary.json`` holds the final evaluation, its CSV logs the curve.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import logging
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, Iterable, List, Sequence
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from .config import CONFIG_FILE, SUMMARY_FILE
+from .plots import EVAL_RETURN, plot_convergence
+from .tables import columns_for, jsonable, markdown_table
+
+log = logging.getLogger(__name__)
+
+#: config values that make a method (seed excluded)
+DEFAULT_GROUP_BY = ("algo.name", "exploration.kind", "features.kind", "fedg.enabled")
+
+
+@dataclass
+class Run:
+    path: Path
+    env: str
+    method: str
+    seed: int
+    summary: dict
+
+
+def expand_runs(patterns: Iterable[str]) -> List[Path]:
+    """Run dirs from paths and globs (dirs holding a config.yaml), in order, without repeats."""
+    found: "OrderedDict[Path, None]" = OrderedDict()
+    for pattern in patterns:
+        matches = sorted(glob.glob(str(pattern))) or [str(pattern)]
+        for match in matches:
+            path = Path(match)
+            if (path / CONFIG_FILE).is_file():
+                found[path] = None
+            else:
+                log.warning("skipping %s: not a train run directory (no %s)", path, CONFIG_FILE)
+    return list(found)
+
+
+def _method_label(values: dict, varying: Sequence[str]) -> str:
+    """The algo name, plus the other grouping values that differ between the runs."""
+    parts = [str(values.get("algo.name", "run"))]
+    for key in varying:
+        if key == "algo.name":
+            continue
+        if key == "fedg.enabled":
+            parts.append("fedg" if values[key] else "no fedg")
+        else:
+            parts.append(f"{key.split('.')[0]}={values[key]}")
+    return " ".join(parts)
+
+
+def load_runs(run_dirs: Sequence[Path], group_by: Sequence[str] = DEFAULT_GROUP_BY) -> List[Run]:
+    loaded = []
+    for path in run_dirs:
+        cfg = OmegaConf.load(path / CONFIG_FILE)
+        summary_file = path / SUMMARY_FILE
+        summary = json.loads(summary_file.read_text()) if summary_file.is_file() else {}
+        if not summary:
+            log.warning("%s has no %s yet (running or stopped early): only its curve is used", path, SUMMARY_FILE)
+        values = {key: OmegaConf.select(cfg, key) for key in group_by}
+        loaded.append((path, cfg, values, summary))
+    varying = [k for k in group_by if len({str(v[k]) for _, _, v, _ in loaded}) > 1]
+    return [Run(path, cfg.env_name, _method_label(values, varying), int(cfg.seed), summary)
+            for path, cfg, values, summary in loaded]
+
+
+def _over_seeds(values: List[float]) -> dict:
+    values = [v for v in values if v is not None and np.isfinite(v)]
+    if not values:
+        return {"mean": None, "std": None}
+    return {"mean": float(np.mean(values)), "std": float(np.std(values))}
+
+
+def comparison(runs: Sequence[Run]) -> Dict[str, Dict[str, dict]]:
+    """env -> method -> {"seeds", "frames", "columns": column -> mean ± std over seeds}."""
+    table: Dict[str, Dict[str, dict]] = OrderedDict()
+    for run in runs:
+        table.setdefault(run.env, OrderedDict()).setdefault(run.method, {"runs": []})["runs"].append(run)
+    out: Dict[str, Dict[str, dict]] = OrderedDict()
+    for env, methods in table.items():
+        out[env] = OrderedDict()
+        for method, entry in methods.items():
+            done = [r for r in entry["runs"] if r.summary]
+            columns = {"Final eval return": _over_seeds([r.summary.get("final_eval_return") for r in done])}
+            for column, _ in columns_for(env):
+                columns[column] = _over_seeds([r.summary.get("paper_metrics", {}).get(column, {}).get("mean") for r in done])
+            columns["Q bias"] = _over_seeds([r.summary.get("q_bias") for r in done])
+            out[env][method] = {
+                "seeds": sorted(r.seed for r in entry["runs"]),
+                "frames": sorted({r.summary.get("frames") for r in done}),
+                "run_dirs": [str(r.path) for r in entry["runs"]],
+                "columns": columns,
+            }
+    return out
+
+
+def write_report(runs: Sequence[Run], out_dir, metric: str = EVAL_RETURN) -> dict:
+    """convergence_<env>.png per env, comparison.md and comparison.json in ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    table = comparison(runs)
+    lines = ["# Comparison of training runs", "",
+             "Mean ± std over seeds of each method's final deterministic evaluation "
+             "(paper columns: the mean over evaluation episodes of each seed).", ""]
+    plots = {}
+    for env, methods in table.items():
+        groups = {method: entry["run_dirs"] for method, entry in methods.items()}
+        png = plot_convergence(groups, out_dir / f"convergence_{env}.png", name=metric, title=env)
+        plots[env] = str(png)
+        rows = [(f"{method} (seeds {','.join(map(str, entry['seeds']))})", entry["columns"]) for method, entry in methods.items()]
+        lines += [f"## {env}", "", f"![convergence]({png.name})", "", markdown_table(rows), ""]
+    (out_dir / "comparison.md").write_text("\n".join(lines))
+    result = {"metric": metric, "plots": plots, "table": table}
+    with open(out_dir / "comparison.json", "w") as fh:
+        json.dump(jsonable(result), fh, indent=2)
+    return result

@@ -1,0 +1,145 @@
+"""The train config: the names a user and a script rely on, its checks, and composing it
+outside a Hydra app (tests, notebooks) with the same result as ``recipes/train.py``.
+
+A train config is resolved once (:func:`finalize_config`): the ``${now:...}`` of ``run_dir`` is
+fixed, the Hydra group choices are recorded under ``choices`` and the ``hydra`` node is dropped.
+That resolved config is what ``<run_dir>/config.yaml`` holds and what a resumed run reuses.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable, Optional, Sequence
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+#: every algo of conf/algo/
+ALGOS = ("td3", "sd3", "two_step_sd3", "n_step_sd3", "2sd3", "sac", "ppo")
+#: algo families: how an algo acts and learns
+DETERMINISTIC, STOCHASTIC, ON_POLICY = "deterministic", "stochastic", "on_policy"
+EXPLORATIONS = ("pink", "white", "ou")
+LOGGER_BACKENDS = ("csv", "wandb", "tensorboard")
+#: config groups whose choice a resumed run must keep
+GROUPS = ("env", "algo", "exploration", "fedg", "features", "logger", "experiment")
+CONFIG_FILE = "config.yaml"
+SUMMARY_FILE = "summary.json"
+LEARNING_CURVE_FILE = "learning_curve.png"
+
+
+def conf_dir() -> Path:
+    """The project's ``conf/`` folder (shared with :func:`fsc_torchrl.envs.registry.conf_dir`)."""
+    from ..envs.registry import conf_dir as env_conf_dir
+
+    return env_conf_dir()
+
+
+def compose_config(overrides: Sequence[str] = (), config_name: str = "train") -> DictConfig:
+    """Compose and finalize ``conf/<config_name>.yaml`` with command-line style ``overrides``,
+    exactly as the recipe would see it (for tests and notebooks)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+
+    with initialize_config_dir(str(conf_dir()), version_base=None):
+        cfg = compose(config_name, overrides=list(overrides), return_hydra_config=True)
+        # the ${hydra:...} resolver reads the global HydraConfig, which compose() does not set
+        HydraConfig.instance().set_config(cfg)
+        return finalize_config(cfg)
+
+
+def finalize_config(cfg: DictConfig) -> DictConfig:
+    """Resolve every interpolation once, record the group choices, drop the ``hydra`` node."""
+    from hydra.core.hydra_config import HydraConfig
+
+    choices = dict(HydraConfig.get().runtime.choices)
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        cfg.pop("hydra", None)  # compose(return_hydra_config=True) adds it; its sweep keys do not resolve
+    container = OmegaConf.to_container(cfg, resolve=True)
+    container["choices"] = {group: choices.get(group) for group in GROUPS}
+    return OmegaConf.create(container)
+
+
+def _positive_int(value, name: str) -> int:
+    if int(value) != value or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def validate_config(cfg: DictConfig) -> None:
+    """Raise a ValueError naming the bad value of an inconsistent train config."""
+    if cfg.algo.name not in ALGOS:
+        raise ValueError(f"unknown algo {cfg.algo.name!r}; valid: {list(ALGOS)}")
+    if cfg.exploration.kind not in EXPLORATIONS:
+        raise ValueError(f"unknown exploration {cfg.exploration.kind!r}; valid: {list(EXPLORATIONS)}")
+    if cfg.logger.backend not in LOGGER_BACKENDS:
+        raise ValueError(f"unknown logger {cfg.logger.backend!r}; valid: {list(LOGGER_BACKENDS)}")
+    col = cfg.collector
+    num_envs = _positive_int(col.num_envs, "collector.num_envs")
+    fpb = _positive_int(col.frames_per_batch, "collector.frames_per_batch")
+    total = _positive_int(col.total_frames, "collector.total_frames")
+    if fpb % num_envs:
+        raise ValueError(f"collector.frames_per_batch={fpb} is not a multiple of collector.num_envs={num_envs}")
+    if total % fpb:
+        raise ValueError(f"collector.total_frames={total} is not a multiple of collector.frames_per_batch={fpb}")
+    if col.init_random_frames < 0 or col.init_random_frames % fpb:
+        raise ValueError(f"collector.init_random_frames={col.init_random_frames} must be a non-negative "
+                         f"multiple of collector.frames_per_batch={fpb}")
+    if not cfg.optim.utd_ratio > 0:
+        raise ValueError(f"optim.utd_ratio must be > 0, got {cfg.optim.utd_ratio!r}")
+    _positive_int(cfg.optim.batch_size, "optim.batch_size")
+    _positive_int(cfg.replay.size, "replay.size")
+    if cfg.replay.storage not in ("memory", "disk"):
+        raise ValueError(f"unknown replay.storage {cfg.replay.storage!r}; valid: ['memory', 'disk']")
+    _positive_int(cfg.eval.episodes, "eval.episodes")
+    _positive_int(cfg.eval.num_envs, "eval.num_envs")
+    _positive_int(cfg.eval.every_frames, "eval.every_frames")
+    _positive_int(cfg.checkpoint.every_frames, "checkpoint.every_frames")
+    _positive_int(cfg.checkpoint.keep, "checkpoint.keep")
+    if cfg.fedg.enabled and cfg.algo.family != DETERMINISTIC:
+        raise ValueError(f"fedg=on needs a deterministic-actor algo (td3, sd3, two_step_sd3, n_step_sd3, 2sd3); "
+                         f"got algo={cfg.algo.name!r}")
+    _positive_int(cfg.torch_threads, "torch_threads")
+
+
+# -- resume ---------------------------------------------------------------------------------------
+def resume_config(cfg: DictConfig, overrides: Iterable[str] = ()) -> DictConfig:
+    """The config of the run to continue: its stored ``config.yaml`` with the value overrides of
+    this command applied (e.g. ``collector.total_frames=...`` to train longer).
+
+    Group choices (``algo=...``) must match the stored ones; ``resume`` must name a run dir that
+    holds a config and at least one checkpoint.
+    """
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from .checkpoint import CheckpointError, list_checkpoints
+
+    run_dir = Path(cfg.resume)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"resume={str(run_dir)!r}: no such run directory")
+    stored_file = run_dir / CONFIG_FILE
+    if not stored_file.is_file():
+        raise FileNotFoundError(f"resume={str(run_dir)!r}: no {CONFIG_FILE} there (not a train run directory)")
+    if not list_checkpoints(run_dir):
+        raise CheckpointError(f"resume={str(run_dir)!r}: the run has no checkpoint under {run_dir / 'checkpoints'}")
+    stored = OmegaConf.load(stored_file)
+    for override in OverridesParser.create().parse_overrides(list(overrides)):
+        key = override.key_or_group
+        if key == "resume" or key.startswith("hydra"):
+            continue
+        value = override.value()
+        if key in GROUPS:
+            if value != stored.choices.get(key):
+                raise ValueError(f"resume: the run was trained with {key}={stored.choices.get(key)}; "
+                                 f"it cannot continue with {key}={value}")
+            continue
+        if OmegaConf.select(stored, key, default="__missing__") == "__missing__":
+            raise ValueError(f"resume: unknown config key {key!r}")
+        OmegaConf.update(stored, key, value, merge=False)
+    stored.resume = str(run_dir)
+    stored.run_dir = str(run_dir)
+    return stored
+
+
+def group_choice(cfg: DictConfig, group: str) -> Optional[str]:
+    """The option of config group ``group`` a finalized config was composed with."""
+    return cfg.get("choices", {}).get(group)

@@ -1,0 +1,185 @@
+"""The env a run trains and evaluates on: a batched benchmark env (or gym's Pendulum for a sanity
+check) with the transforms the training code relies on, and its specs without a simulator.
+
+Transforms (TorchRL's own):
+
+* ``InitTracker``: ``is_init`` restarts the per-episode noise (pink, OU);
+* ``RewardSum`` / ``StepCounter``: ``episode_reward`` and ``step_count`` for the training logs;
+* the fluid-feature transform of the ``features`` group (``fsc_torchrl.features.make_features``);
+* ``ExcludeTransform("fluid_velocity")``: the raw field (``[2, 64, 64]`` per state, 100x the
+  state vector) never reaches the collector's batches or the replay buffer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+from typing import Optional
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.data import Bounded, Composite, TensorSpec, Unbounded
+from torchrl.envs import Compose, EnvBase, ExcludeTransform, InitTracker, RewardSum, StepCounter, TransformedEnv
+
+#: ``task`` of an env config that is a gymnasium env, not a fluid benchmark (conf/env/pendulum.yaml)
+GYM_TASK = "gym"
+FIELD_KEY = "fluid_velocity"
+OBSERVATION_KEY = "observation"
+SUBGOAL_REWARD_KEY = "subgoal_reward"
+
+
+def is_gym_env(env_cfg: DictConfig) -> bool:
+    return env_cfg.get("task") == GYM_TASK
+
+
+def env_options(env_cfg: DictConfig, **overrides) -> dict:
+    """The options of an env config for :func:`fsc_torchrl.envs.make_env` (without ``task``)."""
+    options = {k: v for k, v in OmegaConf.to_container(env_cfg, resolve=True).items() if k != "task"}
+    options.update(overrides)
+    return options
+
+
+def episode_length(env_cfg: DictConfig) -> int:
+    """Steps of a full episode (the time limit)."""
+    return int(env_cfg.max_steps)
+
+
+def make_base_env(env_name: str, env_cfg: DictConfig, num_envs: int, seed: int, device="cpu",
+                  **overrides) -> EnvBase:
+    """The untransformed env: ``fsc_torchrl.envs.make_env`` or, for a gym task, a ``SerialEnv``
+    of TorchRL ``GymEnv`` s (batch ``[num_envs]`` like the benchmark envs)."""
+    if is_gym_env(env_cfg):
+        from torchrl.envs import GymEnv, SerialEnv
+
+        if overrides:
+            raise ValueError(f"env {env_name!r} (gym {env_cfg.gym_id}) has no option(s) {sorted(overrides)}")
+        # SerialEnv even for one env: every env of a run then has a leading env axis
+        env = SerialEnv(num_envs, partial(GymEnv, env_cfg.gym_id, device=device,
+                                          max_episode_steps=episode_length(env_cfg)))
+        env.set_seed(seed)
+        return env
+    from ..envs import make_env
+
+    return make_env(env_name, num_envs=num_envs, device=device, seed=seed, **env_options(env_cfg, **overrides))
+
+
+def make_feature_transform(features_cfg: DictConfig, env_name: str, quality: Optional[str]):
+    """The fluid-feature transform of the ``features`` group (None for ``none``)."""
+    kind = features_cfg.kind
+    if kind == "none":
+        return None
+    try:
+        from ..features import make_features
+    except ImportError as err:  # the features package is optional for features=none
+        raise ImportError(f"features={kind} needs fsc_torchrl.features ({err}); use features=none") from err
+    options = {k: v for k, v in OmegaConf.to_container(features_cfg, resolve=True).items() if k != "kind"}
+    if not options.get("concat", True):
+        raise ValueError("features.concat=false: the networks read only `observation`, so the features "
+                         "must be appended to it (features.concat=true)")
+    return make_features(kind, env_name, quality, **options)
+
+
+def _training_transforms(feature_transform, drop_field: bool) -> Compose:
+    transforms = [InitTracker(), RewardSum(), StepCounter()]
+    if feature_transform is not None:
+        transforms.append(feature_transform)
+    if drop_field:
+        transforms.append(ExcludeTransform(FIELD_KEY))
+    return Compose(*transforms)
+
+
+def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality: Optional[str] = None) -> TransformedEnv:
+    """The env of run config ``cfg`` with the training transforms.
+
+    ``quality`` evaluates at another env quality than the run's (paper Fig. 9): the features are
+    still those of the training quality, so this works only for features that do not depend on
+    the field's resolution (``none``, ``pooled``); others raise a ValueError saying so.
+    """
+    env_cfg, env_name = cfg.env, cfg.env_name
+    if is_gym_env(env_cfg):
+        if cfg.features.kind != "none":
+            raise ValueError(f"features={cfg.features.kind} needs the fluid_velocity field; env {env_name!r} "
+                             f"(gym {env_cfg.gym_id}) has none: use features=none")
+        if quality is not None:
+            raise ValueError(f"env {env_name!r} has no quality option (got quality={quality!r})")
+    overrides = {} if quality is None else {"quality": quality}
+    base = make_base_env(env_name, env_cfg, num_envs, seed, device, **overrides)
+    train_quality = None if is_gym_env(env_cfg) else env_cfg.quality
+    features = make_feature_transform(cfg.features, env_name, train_quality)
+    # drop_field: the feature transform already removes the field
+    drop = FIELD_KEY in base.observation_spec.keys() and not cfg.features.get("drop_field", False)
+    env = TransformedEnv(base, _training_transforms(features, drop))
+    try:
+        env.observation_spec  # the feature transform checks the field's shape here
+    except ValueError as err:
+        if quality is not None and quality != train_quality:
+            raise ValueError(f"features={cfg.features.kind} was built for env quality {train_quality!r} and cannot read "
+                             f"the fields of env.quality={quality!r} ({err}); evaluating at another quality needs "
+                             f"resolution-independent features (features=none or pooled)") from err
+        raise
+    return env
+
+
+def fluid_env(env: EnvBase):
+    """The :class:`~fsc_torchrl.envs.FluidSolidEnv` under ``env``'s transforms (None for gym envs)."""
+    from ..envs import FluidSolidEnv
+
+    base = env.base_env if isinstance(env, TransformedEnv) else env
+    return base if isinstance(base, FluidSolidEnv) else None
+
+
+# -- specs ----------------------------------------------------------------------------------------
+@dataclass
+class EnvSpecs:
+    """What the networks and modules of a run need to know about its env."""
+
+    observation_dim: int
+    action_spec: TensorSpec  #: unbatched Bounded action spec
+    episode_length: int
+    metric_keys: tuple
+    has_subgoal_reward: bool
+
+    @classmethod
+    def from_env(cls, env: EnvBase, episode_len: int) -> "EnvSpecs":
+        obs_spec = env.observation_spec
+        metric_keys = tuple(obs_spec["metrics"].keys()) if "metrics" in obs_spec.keys() else ()
+        return cls(
+            observation_dim=int(obs_spec[OBSERVATION_KEY].shape[-1]),
+            action_spec=env.action_spec_unbatched,
+            episode_length=int(episode_len),
+            metric_keys=metric_keys,
+            has_subgoal_reward=SUBGOAL_REWARD_KEY in obs_spec.keys(),
+        )
+
+
+def specs_from_config(cfg: DictConfig) -> EnvSpecs:
+    """:class:`EnvSpecs` of a run config without building its simulator (no Taichi fields):
+    from the task definition and the feature transform's spec."""
+    env_cfg = cfg.env
+    if is_gym_env(env_cfg):
+        env = make_env(cfg, num_envs=1, seed=0)
+        specs = EnvSpecs.from_env(env, episode_length(env_cfg))
+        env.close()
+        return specs
+    from ..envs import make_task
+
+    task = make_task(cfg.env_name, **env_options(env_cfg))
+    obs = Composite(
+        {OBSERVATION_KEY: Unbounded(shape=(task.observation_dim,)), SUBGOAL_REWARD_KEY: Unbounded(shape=(1,))},
+        shape=(),
+    )
+    features = make_feature_transform(cfg.features, cfg.env_name, env_cfg.quality)
+    if features is not None:
+        from ..features import env_field_geometry
+
+        field_shape, _ = env_field_geometry(cfg.env_name, env_cfg.quality)
+        obs[FIELD_KEY] = Unbounded(shape=tuple(field_shape))
+        obs = features.transform_observation_spec(obs)
+    action = Bounded(low=-1.0, high=1.0, shape=(task.action_dim,), dtype=torch.float32)
+    return EnvSpecs(
+        observation_dim=int(obs[OBSERVATION_KEY].shape[-1]),
+        action_spec=action,
+        episode_length=int(task.max_steps),
+        metric_keys=("unstable",) + tuple(task.metric_keys),
+        has_subgoal_reward=True,
+    )

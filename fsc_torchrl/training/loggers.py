@@ -1,0 +1,103 @@
+"""Run logging through TorchRL's loggers (``torchrl.record.loggers``).
+
+Every run writes CSV scalars (``CSVLogger``: ``<run_dir>/logs/scalars/<name>.csv``, one
+``step,value`` line per call, appended across resumes) because the learning-curve plot and
+``recipes/report.py`` read them; ``logger=wandb`` (offline unless configured) or
+``logger=tensorboard`` log the same scalars there too. Steps are env frames.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+from pathlib import Path
+from typing import Dict, List, Tuple
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from torchrl.record.loggers import CSVLogger, Logger
+
+from .config import LOGGER_BACKENDS
+
+log = logging.getLogger(__name__)
+
+CSV_EXP_NAME = "logs"  #: CSVLogger writes <run_dir>/<exp_name>/scalars
+
+
+def scalars_dir(run_dir) -> Path:
+    return Path(run_dir) / CSV_EXP_NAME / "scalars"
+
+
+def _wandb_logger(logger_cfg: DictConfig, run_dir: Path, exp_name: str) -> Logger:
+    from torchrl.record.loggers import WandbLogger
+
+    mode = logger_cfg.get("mode", "offline")
+    if mode not in ("offline", "online"):
+        raise ValueError(f"unknown logger.mode {mode!r}; valid: ['offline', 'online']")
+    extra = {"entity": logger_cfg.entity} if logger_cfg.get("entity") else {}
+    return WandbLogger(exp_name, offline=mode == "offline", save_dir=str(run_dir), project=logger_cfg.project,
+                       log_env_packages=False, **extra)
+
+
+def _tensorboard_logger(run_dir: Path, exp_name: str) -> Logger:
+    try:
+        from torchrl.record.loggers import TensorboardLogger
+
+        return TensorboardLogger(exp_name, log_dir=str(run_dir / "tensorboard"))
+    except ImportError as err:
+        raise ImportError(f"logger=tensorboard needs the tensorboard package ({err}); install it "
+                          f"(pip install tensorboard) or use logger=csv or logger=wandb") from err
+
+
+class RunLogger:
+    """CSV plus the configured backend; ``log(scalars, step)`` writes to all of them."""
+
+    def __init__(self, logger_cfg: DictConfig, run_dir, exp_name: str) -> None:
+        backend = logger_cfg.backend
+        if backend not in LOGGER_BACKENDS:
+            raise ValueError(f"unknown logger {backend!r}; valid: {list(LOGGER_BACKENDS)}")
+        run_dir = Path(run_dir)
+        self.loggers: List[Logger] = [CSVLogger(CSV_EXP_NAME, log_dir=str(run_dir))]
+        if backend == "wandb":
+            self.loggers.append(_wandb_logger(logger_cfg, run_dir, exp_name))
+        elif backend == "tensorboard":
+            self.loggers.append(_tensorboard_logger(run_dir, exp_name))
+
+    def log(self, scalars: Dict[str, float], step: int) -> None:
+        for name, value in scalars.items():
+            if value is None or not np.isfinite(value):
+                continue
+            for logger in self.loggers:
+                logger.log_scalar(name, float(value), step=int(step))
+
+    def log_hparams(self, cfg: DictConfig) -> None:
+        hparams = OmegaConf.to_container(cfg, resolve=True)
+        for logger in self.loggers:
+            try:
+                logger.log_hparams(hparams)
+            except Exception as err:  # a backend refusing nested configs must not stop training
+                log.warning("%s could not log the config: %s", type(logger).__name__, err)
+
+    def close(self) -> None:
+        for logger in self.loggers[1:]:
+            finish = getattr(getattr(logger, "experiment", None), "finish", None)
+            if callable(finish):
+                finish()
+
+
+def read_scalar(run_dir, name: str) -> Tuple[np.ndarray, np.ndarray]:
+    """``(steps, values)`` of scalar ``name`` of a run's CSV log, sorted by step; a step logged
+    twice (a resumed run repeating a few frames) keeps its last value. Empty if not logged."""
+    path = scalars_dir(run_dir) / f"{name}.csv"
+    if not path.is_file():
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    by_step: Dict[int, float] = {}
+    with open(path, newline="") as fh:
+        for row in csv.reader(fh):
+            if len(row) == 2:
+                try:
+                    by_step[int(float(row[0]))] = float(row[1])
+                except ValueError:
+                    continue
+    steps = np.array(sorted(by_step), dtype=np.int64)
+    return steps, np.array([by_step[s] for s in steps])

@@ -1,0 +1,105 @@
+"""Actor and critic networks of a run, built from the env's specs and the ``network`` config.
+
+All are TorchRL modules over TensorDicts: MLPs (``torchrl.modules.MLP``) in a
+``TensorDictModule`` / ``ValueOperator`` / ``ProbabilisticActor``. With FEDG every network gets
+:class:`~fsc_torchrl.modules.AppendGuideBit` in front and reads the guide-bit state.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+from omegaconf import DictConfig
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import TensorSpec
+from torchrl.envs.utils import ExplorationType
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
+OBSERVATION_KEY = "observation"
+FEDG_OBSERVATION_KEY = "fedg_observation"
+ACTION_KEY = "action"
+
+
+class ScaledTanh(nn.Module):
+    """``low + (tanh(x) + 1) / 2 · (high - low)``: a deterministic action inside the spec's box
+    (``tanh · max_action`` of the reference for symmetric bounds)."""
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor):
+        super().__init__()
+        self.register_buffer("low", low.clone().float())
+        self.register_buffer("high", high.clone().float())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.low + (torch.tanh(x) + 1.0) * 0.5 * (self.high - self.low)
+
+
+def _activation(net_cfg: DictConfig):
+    try:
+        return ACTIVATIONS[net_cfg.activation]
+    except KeyError:
+        raise ValueError(f"unknown network.activation {net_cfg.activation!r}; valid: {sorted(ACTIVATIONS)}") from None
+
+
+def mlp(in_features: int, out_features: int, net_cfg: DictConfig) -> MLP:
+    hidden: Sequence[int] = list(net_cfg.hidden)
+    if not hidden or any(int(h) != h or h < 1 for h in hidden):
+        raise ValueError(f"network.hidden must be a non-empty list of positive widths, got {hidden!r}")
+    return MLP(in_features=in_features, out_features=out_features, num_cells=[int(h) for h in hidden],
+               activation_class=_activation(net_cfg))
+
+
+def _bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
+    return action_spec.space.low, action_spec.space.high
+
+
+def _state_input(obs_dim: int, guide_bits: int) -> tuple[str, int]:
+    """The key and width a network reads: the observation, or it with the guide bit(s) (FEDG)."""
+    return (FEDG_OBSERVATION_KEY, obs_dim + guide_bits) if guide_bits else (OBSERVATION_KEY, obs_dim)
+
+
+def _with_guide_bit(module, guide_bits: int):
+    if not guide_bits:
+        return module
+    from ..modules import AppendGuideBit
+
+    return TensorDictSequential(AppendGuideBit(num_bits=guide_bits, out_key=FEDG_OBSERVATION_KEY), module)
+
+
+def make_actor(obs_dim: int, action_spec: TensorSpec, net_cfg: DictConfig, guide_bits: int = 0):
+    """Deterministic actor ``observation -> action`` (TD3 / SD3 family)."""
+    key, width = _state_input(obs_dim, guide_bits)
+    low, high = _bounds(action_spec)
+    net = nn.Sequential(mlp(width, action_spec.shape[-1], net_cfg), ScaledTanh(low, high))
+    return _with_guide_bit(TensorDictModule(net, in_keys=[key], out_keys=[ACTION_KEY]), guide_bits)
+
+
+def make_qvalue(obs_dim: int, action_spec: TensorSpec, net_cfg: DictConfig, guide_bits: int = 0):
+    """Critic ``(observation, action) -> state_action_value``."""
+    key, width = _state_input(obs_dim, guide_bits)
+    critic = ValueOperator(mlp(width + action_spec.shape[-1], 1, net_cfg), in_keys=[key, ACTION_KEY])
+    return _with_guide_bit(critic, guide_bits)
+
+
+def make_stochastic_actor(obs_dim: int, action_spec: TensorSpec, net_cfg: DictConfig, *,
+                          return_log_prob: bool = False) -> ProbabilisticActor:
+    """TanhNormal actor (SAC, PPO): the MLP gives loc and scale, the action stays in the spec's box.
+
+    In DETERMINISTIC exploration mode (evaluation) it returns the distribution's deterministic
+    sample instead of a draw.
+    """
+    low, high = _bounds(action_spec)
+    net = nn.Sequential(mlp(obs_dim, 2 * action_spec.shape[-1], net_cfg), NormalParamExtractor())
+    module = TensorDictModule(net, in_keys=[OBSERVATION_KEY], out_keys=["loc", "scale"])
+    return ProbabilisticActor(
+        module, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
+        distribution_kwargs={"low": low, "high": high}, return_log_prob=return_log_prob,
+        default_interaction_type=ExplorationType.RANDOM,
+    )
+
+
+def make_state_value(obs_dim: int, net_cfg: DictConfig) -> ValueOperator:
+    """State value ``observation -> state_value`` (PPO's critic)."""
+    return ValueOperator(mlp(obs_dim, 1, net_cfg), in_keys=[OBSERVATION_KEY], out_keys=["state_value"])

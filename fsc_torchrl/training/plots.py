@@ -1,0 +1,87 @@
+"""Learning curves from runs' CSV logs: one run's curve, and mean ± std over seeds per method."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Dict, Sequence
+
+import numpy as np
+
+from .loggers import read_scalar
+
+EVAL_RETURN = "eval/return"
+TRAIN_RETURN = "train/episode_return"
+CURVE_POINTS = 100  #: frames grid of a mean ± std curve
+FIGSIZE = (6.0, 4.0)
+DPI = 120
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, no display
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_learning_curve(run_dir, out_path, title: str = "") -> Path:
+    """Training episode returns and deterministic evaluation returns of one run vs frames."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    steps, values = read_scalar(run_dir, TRAIN_RETURN)
+    if len(steps):
+        ax.plot(steps, values, color="0.6", lw=1, label="training episodes")
+    steps, values = read_scalar(run_dir, EVAL_RETURN)
+    if len(steps):
+        _, std = read_scalar(run_dir, EVAL_RETURN + "_std")
+        ax.plot(steps, values, "o-", color="C0", label="evaluation (deterministic)")
+        if len(std) == len(values):
+            ax.fill_between(steps, values - std, values + std, color="C0", alpha=0.2)
+    ax.set_xlabel("env frames")
+    ax.set_ylabel("episode return")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    out_path = Path(out_path)
+    fig.savefig(out_path, dpi=DPI)
+    plt.close(fig)
+    return out_path
+
+
+def mean_curve(run_dirs: Sequence, name: str = EVAL_RETURN, points: int = CURVE_POINTS):
+    """``(frames, mean, std, n)`` of scalar ``name`` over runs, linearly interpolated onto a
+    common frame grid up to the shortest run's last logged frame."""
+    curves = [read_scalar(d, name) for d in run_dirs]
+    curves = [(s, v) for s, v in curves if len(s)]
+    if not curves:
+        return np.zeros(0), np.zeros(0), np.zeros(0), 0
+    start = max(s[0] for s, _ in curves)
+    end = min(s[-1] for s, _ in curves)
+    grid = np.linspace(start, end, points) if end > start else np.array([end], dtype=float)
+    stacked = np.stack([np.interp(grid, s, v) for s, v in curves])
+    return grid, stacked.mean(0), stacked.std(0), len(curves)
+
+
+def plot_convergence(groups: Dict[str, Sequence], out_path, name: str = EVAL_RETURN, title: str = "") -> Path:
+    """One line per method (``label -> run dirs``, e.g. the seeds of a method), mean ± std."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    for i, (label, dirs) in enumerate(groups.items()):
+        frames, mean, std, n = mean_curve(dirs, name)
+        if not n:
+            continue
+        ax.plot(frames, mean, color=f"C{i}", label=f"{label} (n={n})")
+        ax.fill_between(frames, mean - std, mean + std, color=f"C{i}", alpha=0.2)
+    ax.set_xlabel("env frames")
+    ax.set_ylabel(name)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=DPI)
+    plt.close(fig)
+    return out_path

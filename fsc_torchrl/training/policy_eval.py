@@ -1,0 +1,177 @@
+"""Evaluate a trained checkpoint or a baseline policy (``recipes/evaluate.py``): the paper's
+table columns (mean ± std), the estimation bias, a rollout GIF, optionally at another env
+quality than training (paper Fig. 9).
+
+Policies: ``trained`` (the checkpoint's actor, deterministic), ``heuristic`` (the task family's
+scripted controller, :mod:`fsc_torchrl.envs.heuristics`) and ``random`` (uniform actions).
+Baselines run on the checkpoint's env when one is given, else on ``env_name``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_env
+from .evaluation import EvalResult, run_episodes
+from .tables import columns_for, jsonable, markdown_table, paper_metrics
+
+POLICIES = ("trained", "heuristic", "random")
+RESULTS_JSON, RESULTS_MD, VIDEO_FILE = "results.json", "results.md", "rollout.gif"
+
+
+@dataclass
+class EvalSetup:
+    run_cfg: DictConfig  #: the config of the env (and, for ``trained``, the run)
+    env: object
+    policy: object
+    label: str
+    q_fn: Optional[object] = None
+    gamma: float = 0.99
+    frames: Optional[int] = None  #: training frames of the checkpoint
+    checkpoint: Optional[str] = None
+
+
+def _baseline_run_config(env_name: str) -> DictConfig:
+    """A minimal run config for a baseline on ``env_name`` (its conf/env file, no features)."""
+    from .config import conf_dir
+
+    path = conf_dir() / "env" / f"{env_name}.yaml"
+    if not path.is_file():
+        from ..envs import ENVS
+
+        raise ValueError(f"unknown env {env_name!r}; valid: {list(ENVS) + ['pendulum']}")
+    return OmegaConf.create({"env_name": env_name, "env": OmegaConf.load(path), "features": {"kind": "none"},
+                             "fedg": {"enabled": False}, "optim": {"gamma": 0.99}})
+
+
+def _apply_env_overrides(run_cfg: DictConfig, env_overrides: dict) -> Optional[str]:
+    """Set the non-quality env overrides on ``run_cfg.env``; return the quality override."""
+    quality = env_overrides.pop("quality", None)
+    for key, value in env_overrides.items():
+        if key not in run_cfg.env:
+            raise ValueError(f"env {run_cfg.env_name!r} has no option {key!r}; options: {sorted(run_cfg.env)}")
+        run_cfg.env[key] = value
+    if quality is not None and not is_gym_env(run_cfg.env) and quality == run_cfg.env.quality:
+        quality = None  # the training quality: nothing to transfer
+    return quality
+
+
+def build_setup(cfg: DictConfig) -> EvalSetup:
+    """Env and policy of an evaluate config (see conf/evaluate.yaml)."""
+    if cfg.policy not in POLICIES:
+        raise ValueError(f"unknown policy {cfg.policy!r}; valid: {list(POLICIES)}")
+    env_overrides = {k: v for k, v in OmegaConf.to_container(cfg.env, resolve=True).items() if v is not None}
+    agent = None
+    if cfg.checkpoint is not None:
+        from .agent import load_agent
+
+        agent = load_agent(cfg.checkpoint, device=cfg.device)
+        run_cfg = agent.cfg
+    elif cfg.policy == "trained":
+        raise ValueError("policy=trained needs checkpoint=<run dir | checkpoint folder | state.pt>")
+    elif cfg.env_name is None:
+        raise ValueError(f"policy={cfg.policy} without a checkpoint needs env_name=<env> (e.g. env_name=scoop_balls)")
+    else:
+        run_cfg = _baseline_run_config(cfg.env_name)
+    quality = _apply_env_overrides(run_cfg, env_overrides)
+    if not is_gym_env(run_cfg.env):
+        from ..sim import init_taichi
+
+        init_taichi(cfg.arch, cfg.threads, fast_compile=bool(cfg.fast_compile))
+    num_envs = min(int(cfg.num_envs), int(cfg.episodes))
+    env = make_env(run_cfg, num_envs=num_envs, seed=int(cfg.seed), device=cfg.device, quality=quality)
+    gamma = float(cfg.gamma if cfg.gamma is not None else run_cfg.optim.gamma)
+    if cfg.policy == "trained":
+        specs = EnvSpecs.from_env(env, episode_length(run_cfg.env))
+        if specs.observation_dim != agent.specs.observation_dim:
+            raise ValueError(f"the checkpoint's networks read {agent.specs.observation_dim}-D observations but this "
+                             f"env gives {specs.observation_dim}-D ones (features={run_cfg.features.kind})")
+        return EvalSetup(run_cfg, env, agent.policy, label=f"{run_cfg.algo.name} ({agent.frames} frames)",
+                         q_fn=agent.algorithm.q_value, gamma=gamma, frames=agent.frames, checkpoint=str(agent.checkpoint))
+    if cfg.policy == "heuristic":
+        base = fluid_env(env)
+        if base is None:
+            raise ValueError(f"policy=heuristic: env {run_cfg.env_name!r} has no scripted controller")
+        from ..envs.heuristics import make_heuristic
+
+        policy = make_heuristic(base)
+    else:
+        from torchrl.envs.utils import RandomPolicy
+
+        policy = RandomPolicy(env.action_spec)
+    return EvalSetup(run_cfg, env, policy, label=cfg.policy, gamma=gamma,
+                     checkpoint=None if agent is None else str(agent.checkpoint))
+
+
+def evaluate(cfg: DictConfig) -> dict:
+    """Run the evaluation of ``cfg``; write results.json, results.md and rollout.gif to
+    ``cfg.out_dir``; return the results."""
+    torch.set_num_threads(int(cfg.torch_threads))
+    torch.manual_seed(int(cfg.seed))  # the random policy draws from torch's global generator
+    setup = build_setup(cfg)
+    run_cfg = setup.run_cfg
+    steps = int(run_cfg.env.max_steps)
+    render = int(cfg.video_width) if cfg.video and fluid_env(setup.env) is not None else None
+    result = run_episodes(setup.env, setup.policy, int(cfg.episodes), max_steps=steps, gamma=setup.gamma,
+                          q_fn=setup.q_fn, render_width=render, frame_every=int(cfg.video_every))
+    out_dir = Path(cfg.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results = results_dict(cfg, setup, result)
+    with open(out_dir / RESULTS_JSON, "w") as fh:
+        json.dump(jsonable(results), fh, indent=2)
+    (out_dir / RESULTS_MD).write_text(results_markdown(results))
+    if result.frames:
+        import imageio.v2 as imageio
+
+        imageio.mimsave(out_dir / VIDEO_FILE, [np.asarray(f) for f in result.frames], duration=1.0 / cfg.fps, loop=0)
+        results["video"] = str(out_dir / VIDEO_FILE)
+    setup.env.close(raise_if_closed=False)
+    return results
+
+
+def _stat(values: np.ndarray) -> dict:
+    return {"mean": float(np.mean(values)), "std": float(np.std(values))}
+
+
+def results_dict(cfg: DictConfig, setup: EvalSetup, result: EvalResult) -> dict:
+    run_cfg = setup.run_cfg
+    env_cfg = run_cfg.env
+    out = {
+        "env": run_cfg.env_name, "policy": cfg.policy, "label": setup.label, "checkpoint": setup.checkpoint,
+        "training_frames": setup.frames, "episodes": result.episodes,
+        "quality": None if is_gym_env(env_cfg) else (cfg.env.get("quality") or env_cfg.quality),
+        "training_quality": None if is_gym_env(env_cfg) else env_cfg.quality,
+        "features": run_cfg.features.kind,
+        "paper_metrics": paper_metrics(run_cfg.env_name, result),
+        "return": _stat(result.returns), "episode_length": _stat(result.lengths),
+        "metrics": {k: _stat(v) for k, v in result.metrics.items()},
+        "per_episode": {"return": result.returns.tolist(), "length": result.lengths.tolist(),
+                        **{k: v.tolist() for k, v in result.metrics.items()}},
+    }
+    if result.q_bias is not None:
+        out["estimation_bias"] = {"gamma": setup.gamma, "mean": float(result.q_bias.mean()),
+                                  "std": float(result.q_bias.std()),
+                                  "initial_state": _stat(result.q_bias_initial),
+                                  "q_estimate": _stat(result.q_values), "mc_return": _stat(result.mc_returns)}
+    return out
+
+
+def results_markdown(results: dict) -> str:
+    stats = dict(results["paper_metrics"])
+    if "estimation_bias" in results:
+        bias = results["estimation_bias"]
+        stats["Q bias"] = {"mean": bias["mean"], "std": bias["std"]}
+    quality = f", quality {results['quality']}" if results.get("quality") else ""
+    lines = [f"# {results['env']}: {results['label']}{quality}", "",
+             f"{results['episodes']} episodes without exploration noise; mean ± std over episodes. Columns: "
+             + ", ".join(c for c, _ in columns_for(results["env"]))
+             + ("; Q bias = Q(s,a) - discounted Monte-Carlo return (paper Fig. 6)." if "estimation_bias" in results else "."),
+             "", markdown_table([(results["label"], stats)])]
+    return "\n".join(lines)

@@ -1,0 +1,275 @@
+"""Training recipes: config composition, train -> checkpoint -> resume -> evaluate, interrupts,
+corrupt checkpoints, and one tiny run on a benchmark env (Taichi).
+
+Runs are tiny (a few hundred Pendulum frames, 32-32 networks) so the whole file takes about a
+minute and a half on 2 cores; learning itself is checked by test_learning_pendulum.py (slow).
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from fsc_torchrl.envs import ENVS
+from fsc_torchrl.training import (ALGOS, CheckpointError, compose_config, load_latest, make_algorithm, resume_config,
+                                  specs_from_config, train, validate_config, verify_checkpoint)
+from fsc_torchrl.training.checkpoint import list_checkpoints, STATE_FILE
+from fsc_torchrl.training.config import SUMMARY_FILE
+from fsc_torchrl.training.loggers import read_scalar
+from fsc_torchrl.training.policy_eval import evaluate
+from fsc_torchrl.training.trainer import Trainer
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN_ENVS = tuple(ENVS) + ("pendulum",)
+# a few hundred frames of Pendulum with small networks: seconds per run
+TINY = [
+    "env=pendulum", "experiment=cpu/pendulum", "collector.frames_per_batch=100", "collector.total_frames=600",
+    "collector.init_random_frames=200", "network.hidden=[32,32]", "target_samples=4", "optim.batch_size=32",
+    "optim.utd_ratio=0.5", "replay.size=2000", "eval.episodes=1", "eval.every_frames=100000",
+    "checkpoint.every_frames=200", "progress_bar=false", "plot=false",
+]
+INTERRUPT_AT = 400  # frames
+
+
+def tiny(run_dir, *extra):
+    return compose_config(TINY + [f"run_dir={run_dir}", *extra])
+
+
+def eval_config(**values):
+    cfg = OmegaConf.load(ROOT / "conf" / "evaluate.yaml")
+    cfg.pop("defaults")
+    cfg.pop("hydra")
+    cfg.merge_with(values)
+    return cfg
+
+
+@pytest.fixture(autouse=True)
+def _single_torch_thread():
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)  # training sets torch_threads=1 (the machine is shared)
+
+
+# -- composition --------------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("env", TRAIN_ENVS)
+def test_every_env_and_algo_composes_and_builds(env, algo):
+    """The networks and loss of every env x algo pair build from the specs, no simulator made."""
+    features = "none" if env == "pendulum" else "pooled"
+    cfg = compose_config([f"env={env}", f"algo={algo}", f"features={features}"])
+    validate_config(cfg)
+    assert cfg.env_name == env and cfg.algo.name == algo
+    assert cfg.choices["algo"] == algo and cfg.run_dir.startswith(f"outputs/train/{env}/{algo}/")
+    specs = specs_from_config(cfg)
+    algorithm = make_algorithm(cfg, specs)
+    assert algorithm.name == algo
+    assert algorithm.num_steps == (0 if algo == "ppo" else cfg.algo.num_steps)
+    assert sum(p.numel() for p in algorithm.loss.parameters()) > 0
+
+
+def test_presets_and_fedg_compose():
+    paper = compose_config(["experiment=paper/scoop_balls"])
+    assert list(paper.network.hidden) == [400, 300] and paper.optim.batch_size == 256
+    assert paper.optim.lr_actor == 3e-4 and paper.optim.gamma == 0.99 and paper.optim.tau == 0.005
+    assert paper.collector.total_frames == 5_000_000 and paper.env.quality == "paper" and paper.target_samples == 50
+    for name in ENVS:
+        cpu = compose_config([f"experiment=cpu/{name}", "algo=td3"])
+        assert cpu.env_name == name and cpu.env.quality == "small" and cpu.algo.name == "td3"
+        validate_config(cpu)
+    cfg = compose_config(["fedg=on", "algo=two_step_sd3"])
+    algorithm = make_algorithm(cfg, specs_from_config(cfg))
+    assert "guide_bit" in algorithm.loss.in_keys  # actor and critic read the guide bit
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["collector.total_frames=1001"], "collector.total_frames=1001"),
+    (["collector.frames_per_batch=401"], "collector.frames_per_batch=401"),
+    (["fedg=on", "algo=sac"], "algo='sac'"),
+    (["replay.storage=tape"], "tape"),
+])
+def test_bad_config_names_the_bad_value(overrides, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+        validate_config(compose_config(overrides))
+
+
+def test_features_need_a_fluid_env(tmp_path):
+    cfg = compose_config(TINY + ["features=pooled", f"run_dir={tmp_path}"])
+    with pytest.raises(ValueError, match="features=pooled needs the fluid_velocity field"):
+        Trainer(cfg)
+
+
+def test_resume_needs_a_run_with_a_checkpoint(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such run directory"):
+        resume_config(tiny(tmp_path / "a", f"resume={tmp_path / 'missing'}"))
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="no config.yaml"):
+        resume_config(tiny(tmp_path / "a", f"resume={tmp_path / 'empty'}"))
+    OmegaConf.save(tiny(tmp_path / "empty"), tmp_path / "empty" / "config.yaml")
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        resume_config(tiny(tmp_path / "a", f"resume={tmp_path / 'empty'}"))
+
+
+# -- train, checkpoint, resume, evaluate ------------------------------------------------------------
+def test_train_checkpoint_resume_evaluate(tmp_path):
+    run_dir = tmp_path / "run"
+    summary = train(tiny(run_dir, "algo=two_step_sd3"))
+    assert summary["frames"] == 600 and summary["updates"] == 200  # (600 - 200) * 0.5
+    assert summary["replay_size"] == 600  # every step is the first element of one row
+    saved = json.loads((run_dir / SUMMARY_FILE).read_text())
+    for key in ("frames", "final_eval_return", "metrics", "wall_clock_s", "env_steps_per_s"):
+        assert key in saved
+    assert OmegaConf.load(run_dir / "config.yaml").algo.name == "two_step_sd3"
+    steps, _ = read_scalar(run_dir, "eval/return")
+    assert list(steps) == [600]
+    assert len(read_scalar(run_dir, "loss/qvalue")[0]) and len(read_scalar(run_dir, "q/pred_value")[0])
+    assert [p.name for p in list_checkpoints(run_dir)] == ["ckpt_000000000400", "ckpt_000000000600"]  # keep 2
+
+    # a second run into the same dir must not overwrite it
+    with pytest.raises(FileExistsError, match="resume="):
+        Trainer(tiny(run_dir))
+
+    # resume with a larger budget: continues at 600 frames with the same replay contents
+    overrides = ["collector.total_frames=800"]
+    cfg = resume_config(tiny(run_dir, f"resume={run_dir}", *overrides), overrides)
+    assert cfg.collector.total_frames == 800 and cfg.run_dir == str(run_dir)
+    resumed = train(cfg)
+    assert resumed["frames"] == 800 and resumed["updates"] == 300 and resumed["replay_size"] == 800
+    with pytest.raises(ValueError, match="algo=two_step_sd3"):
+        resume_config(tiny(run_dir, f"resume={run_dir}", "algo=td3"), ["algo=td3"])
+
+    results = evaluate(eval_config(checkpoint=str(run_dir), episodes=2, num_envs=2, out_dir=str(tmp_path / "eval")))
+    assert results["training_frames"] == 800 and results["episodes"] == 2
+    assert set(results["paper_metrics"]) == {"Reward", "#Steps"}
+    bias = results["estimation_bias"]
+    assert bias["mean"] == pytest.approx(bias["q_estimate"]["mean"] - bias["mc_return"]["mean"], rel=1e-4, abs=1e-3)
+    assert (tmp_path / "eval" / "results.md").read_text().count("|") > 4
+    random = evaluate(eval_config(checkpoint=str(run_dir), policy="random", episodes=1, num_envs=1,
+                                  out_dir=str(tmp_path / "eval_random")))
+    assert random["policy"] == "random" and "estimation_bias" not in random
+
+
+@pytest.mark.parametrize("algo, extra", [
+    ("td3", ["exploration=ou"]), ("sd3", ["exploration=white"]), ("n_step_sd3", ["replay.storage=disk"]),
+    ("2sd3", []), ("sac", []), ("ppo", ["algo.epochs=2"]),
+])
+def test_other_algos_noises_and_storages_train(tmp_path, algo, extra):
+    run_dir = tmp_path / algo
+    summary = train(tiny(run_dir, f"algo={algo}", "collector.total_frames=400", *extra))
+    assert summary["frames"] == 400 and summary["updates"] > 0
+    assert summary["replay_size"] == (0 if algo == "ppo" else 400)
+    assert torch.isfinite(torch.tensor(summary["final_eval_return"]))
+    if "replay.storage=disk" in extra:
+        assert any((run_dir / "replay" / "task").rglob("*.memmap"))  # LazyMemmapStorage's files
+        longer = ["collector.total_frames=500"]
+        resumed = train(resume_config(tiny(run_dir, f"resume={run_dir}", *longer), longer))
+        assert resumed["frames"] == 500 and resumed["replay_size"] == 500
+
+
+def test_missing_tensorboard_is_a_clear_error(tmp_path):
+    try:
+        import torch.utils.tensorboard  # noqa: F401
+        pytest.skip("tensorboard is installed")
+    except ImportError:
+        pass
+    with pytest.raises(ImportError, match="pip install tensorboard"):
+        Trainer(tiny(tmp_path / "tb", "logger=tensorboard"))
+
+
+def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
+    full = train(tiny(tmp_path / "full", "collector.total_frames=800"))
+
+    kept = {}
+
+    def interrupt(trainer):
+        if trainer.counters.frames == INTERRUPT_AT:
+            kept["obs"] = trainer.buffers["task"][: len(trainer.buffers["task"])]["observation"].clone()
+            kept["pending"] = trainer.builder.pending
+            os.kill(os.getpid(), signal.SIGINT)  # handled by the trainer: checkpoint, then stop
+
+    part = train(tiny(tmp_path / "part", "collector.total_frames=800"), on_batch=interrupt)
+    assert part["interrupted"] and part["frames"] == INTERRUPT_AT
+    assert list_checkpoints(tmp_path / "part")[-1].name == f"ckpt_{INTERRUPT_AT:012d}"
+
+    cfg = resume_config(tiny(tmp_path / "part", f"resume={tmp_path / 'part'}"))
+    trainer = Trainer(cfg)
+    assert trainer.counters.frames == INTERRUPT_AT
+    buffer = trainer.buffers["task"]
+    # the same rows, plus the pending ones the builder completes (the envs restart their episodes)
+    assert len(buffer) == len(kept["obs"]) + kept["pending"]
+    assert torch.equal(buffer[: len(kept["obs"])]["observation"], kept["obs"])
+    resumed = trainer.run()
+    for key in ("frames", "updates", "replay_size"):
+        assert resumed[key] == full[key], key
+    assert not resumed["interrupted"]
+    steps, _ = read_scalar(tmp_path / "part", "train/updates")
+    assert list(steps) == list(range(100, 801, 100))  # one entry per batch, none lost or repeated
+
+
+def test_truncated_checkpoint_is_detected_and_the_previous_one_kept(tmp_path, caplog):
+    run_dir = tmp_path / "run"
+    train(tiny(run_dir, "collector.total_frames=400", "algo=td3"))
+    older, newest = list_checkpoints(run_dir)
+    state = newest / STATE_FILE
+    state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])
+    with pytest.raises(CheckpointError, match="state.pt has .* bytes"):
+        verify_checkpoint(newest)
+    path, loaded = load_latest(run_dir)
+    assert path == older and loaded["counters"]["frames"] == 200
+    assert "skipping corrupt checkpoint" in caplog.text
+    assert older.exists() and newest.exists()  # nothing is deleted by a failed load
+    summary = train(resume_config(tiny(run_dir, f"resume={run_dir}")))
+    assert summary["frames"] == 400 and summary["updates"] == 100
+
+
+def test_recipes_train_evaluate_report(tmp_path):
+    """The Hydra entry points, as a user runs them."""
+    run_dir = tmp_path / "recipe_run"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    subprocess.run([sys.executable, "recipes/train.py", *TINY, "collector.total_frames=300", "plot=true",
+                    f"run_dir={run_dir}"], cwd=ROOT, env=env, check=True, capture_output=True)
+    assert (run_dir / "learning_curve.png").stat().st_size > 0
+    out = subprocess.run([sys.executable, "recipes/evaluate.py", f"checkpoint={run_dir}", "episodes=1", "num_envs=1",
+                          f"out_dir={tmp_path / 'eval'}"], cwd=ROOT, env=env, check=True, capture_output=True, text=True)
+    assert "| Reward | #Steps | Q bias |" in out.stdout
+    report = tmp_path / "report"
+    subprocess.run([sys.executable, "recipes/report.py", f"runs=[{tmp_path}/recipe_*]", f"out_dir={report}"],
+                   cwd=ROOT, env=env, check=True, capture_output=True)
+    assert (report / "convergence_pendulum.png").stat().st_size > 0
+    assert "two_step_sd3" in (report / "comparison.md").read_text()
+
+
+# -- a benchmark env ---------------------------------------------------------------------------------
+def test_tiny_scoop_run_with_fedg_and_baselines(tmp_path):
+    """Two batches of scoop_balls (small) through the whole pipeline, FEDG on; then the heuristic
+    with a GIF, and the clear error of an encoder evaluated at another quality."""
+    run_dir = tmp_path / "scoop"
+    cfg = compose_config([
+        "env=scoop_balls", "algo=two_step_sd3", "fedg=on", "features=pooled", "env.max_steps=10",
+        "collector.num_envs=2", "collector.frames_per_batch=20", "collector.total_frames=40",
+        "collector.init_random_frames=20", "network.hidden=[32,32]", "target_samples=4", "optim.batch_size=16",
+        "optim.utd_ratio=0.5", "eval.episodes=2", "eval.num_envs=2", "eval.every_frames=1000",
+        "checkpoint.every_frames=1000", "fast_compile=true", "progress_bar=false", "plot=false", f"run_dir={run_dir}",
+    ])
+    summary = train(cfg)
+    assert summary["frames"] == 40 and summary["updates"] == 10
+    assert "balls_in_spoon" in summary["metrics"] and "#Balls" in summary["paper_metrics"]
+    assert summary["replay_size"] == 80  # D and D_Omega (r_Omega = 0 everywhere: every row goes to both)
+
+    heuristic = evaluate(eval_config(policy="heuristic", env_name="scoop_balls", episodes=2, num_envs=2,
+                                     env={"quality": None, "max_steps": 10}, video_width=64, fast_compile=True,
+                                     out_dir=str(tmp_path / "heuristic")))
+    assert set(heuristic["paper_metrics"]) == {"#Balls", "Reward"}
+    assert (tmp_path / "heuristic" / "rollout.gif").stat().st_size > 0
+
+    encoder = OmegaConf.merge(cfg, {"features": {"kind": "encoder", "checkpoint": None, "scale": 0.1, "concat": True,
+                                                 "drop_field": False}})
+    from fsc_torchrl.training import make_env
+
+    with pytest.raises(ValueError, match="features=none or pooled"):
+        make_env(encoder, num_envs=1, seed=0, quality="paper")
