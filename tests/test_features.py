@@ -212,13 +212,14 @@ def test_load_encoder_names_and_missing_checkpoints(tmp_path, monkeypatch):
         assert torch.equal(load_encoder(name, quality="paper").encode(x), ae.encode(x))
 
 
+@pytest.mark.parametrize("quality", ["small", "paper"])
 @pytest.mark.parametrize("family, env_name", [("scoop", "scoop_balls"), ("squeeze", "squeeze_double_walls")])
-def test_shipped_small_encoders(family, env_name):
-    ae = load_encoder(family, quality="small")
-    shape, mask = env_field_geometry(env_name, "small")
+def test_shipped_encoders(family, env_name, quality):
+    ae = load_encoder(family, quality=quality)
+    shape, mask = env_field_geometry(env_name, quality)
     assert ae.field_shape == shape and torch.equal(ae.mask, torch.from_numpy(mask))
     meta = ae.metadata
-    assert meta["family"] == family and meta["quality"] == "small"
+    assert meta["family"] == family and meta["quality"] == quality
     assert meta["val_rel_error"] < meta["mean_field_rel_error"]  # better than predicting the mean flow
     assert not any(p.requires_grad for p in FluidFeatures(ae).encoder.parameters())
 
