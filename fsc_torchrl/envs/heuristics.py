@@ -18,8 +18,8 @@ class ScoopHeuristic:
     The balls behave almost like tracers of the sloshing flow (a spoon coming at a ball from the
     side pushes it away with its bow wave), so the heuristic does not chase one: it keeps the
     cavity under the mean x of the balls (target variant: under the good ball whose cavity-wide
-    column holds the most good minus bad balls) while it dives at
-    ``speed`` until the spoon's bottom is within ``floor_gap`` of the floor, then rises at
+    column holds the most good minus bad balls) while it dives at ``speed`` until the spoon's
+    bottom is within ``floor_gap`` of the floor, then rises at
     ``speed``, lifting the column of fluid above the cavity with the balls in it, and once at the
     goal's height holds the spoon at the goal (PD control), upright. Vertical speeds are tracked
     with a proportional acceleration that closes the error in ``response_steps`` steps; gains
