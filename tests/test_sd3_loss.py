@@ -144,29 +144,19 @@ def one_step_ref(rows, i, noise_i, beta, **kw):
 
 
 # -- SD3 ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize("beta", [0.0, 1e-9])
-def test_beta_to_zero_gives_mean_over_samples(beta):
+@pytest.mark.parametrize("beta, reduce", [
+    (0.0, lambda q: q.mean(0)), (1e-9, lambda q: q.mean(0)),  # beta -> 0: the mean over samples
+    (math.inf, lambda q: q.max(0).values), (1e6, lambda q: q.max(0).values),  # beta -> inf: the max
+], ids=["beta0-mean", "beta1e-9-mean", "betainf-max", "beta1e6-max"])
+def test_beta_limits_give_mean_and_max_over_samples(beta, reduce):
     rows = make_rows()
     loss = make_loss(beta=beta, num_samples=7)
     noise = make_noise(7, 4)
     inject_noise(loss, noise)
     target = loss.target_value(rows)
     for i in range(2):
-        mean_q = sampled_q_min(i, rows["next", "observation"], noise[i]).mean(0)
-        expected = rows["next", "reward"][:, 0] + GAMMA * mean_q
-        torch.testing.assert_close(target[i], expected)
-
-
-@pytest.mark.parametrize("beta", [math.inf, 1e6])
-def test_beta_to_infinity_gives_max_over_samples(beta):
-    rows = make_rows()
-    loss = make_loss(beta=beta, num_samples=7)
-    noise = make_noise(7, 4)
-    inject_noise(loss, noise)
-    target = loss.target_value(rows)
-    for i in range(2):
-        max_q = sampled_q_min(i, rows["next", "observation"], noise[i]).max(0).values
-        torch.testing.assert_close(target[i], rows["next", "reward"][:, 0] + GAMMA * max_q)
+        q = sampled_q_min(i, rows["next", "observation"], noise[i])
+        torch.testing.assert_close(target[i], rows["next", "reward"][:, 0] + GAMMA * reduce(q))
 
 
 @pytest.mark.parametrize("importance_sampling", [False, True])

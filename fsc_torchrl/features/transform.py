@@ -13,6 +13,7 @@ Apply it once: ``concat=True`` grows ``observation`` on every call, so do not al
 data that already went through the env's transform.
 """
 
+import abc
 from pathlib import Path
 from typing import Union
 
@@ -27,7 +28,7 @@ from .pretrained import load_encoder
 FIELD_KEY, FEATURES_KEY, OBSERVATION_KEY = "fluid_velocity", "fluid_features", "observation"
 
 
-class FieldFeatureTransform(Transform):
+class FieldFeatureTransform(Transform, abc.ABC):
     """Map ``in_key`` (a field ``[*B, C, *grid]``) to ``out_key`` ``[*B, D]``; optionally append to ``observation_key``.
 
     Parameters
@@ -55,13 +56,13 @@ class FieldFeatureTransform(Transform):
         self.concat, self.scale = bool(concat), float(scale)
 
     # -- what subclasses define -------------------------------------------------------------------
+    @abc.abstractmethod
     def features(self, field: torch.Tensor) -> torch.Tensor:
         """Fields ``[*B, C, *grid]`` (m/s) -> features ``[*B, D]`` (unscaled)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def feature_dim(self, field_shape: tuple) -> int:
         """D for fields of shape ``(C, *grid)``; ValueError if such fields are not supported."""
-        raise NotImplementedError
 
     # -- TorchRL hooks --------------------------------------------------------------------------
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:

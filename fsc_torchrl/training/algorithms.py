@@ -16,6 +16,7 @@ algo               loss                                             replay rows
 
 from __future__ import annotations
 
+import abc
 from typing import Dict
 
 import torch
@@ -65,10 +66,6 @@ class Algorithm:
     def on_policy(self) -> bool:
         return self.family == ON_POLICY
 
-    def update(self, batch: TensorDictBase) -> Dict[str, float]:
-        """One gradient update on a replay batch; returns scalars to log."""
-        raise NotImplementedError
-
     def q_value(self, td: TensorDictBase) -> torch.Tensor:
         """``[*batch]`` value estimate of the (state, action) pairs in ``td`` (the mean of the
         twin critics; PPO: the state value), for the estimation bias (paper Fig. 6)."""
@@ -96,7 +93,16 @@ class Algorithm:
         self.num_updates = int(state["num_updates"])
 
 
-class DeterministicActorCritic(Algorithm):
+class ReplayAlgorithm(Algorithm, abc.ABC):
+    """An off-policy algorithm: the trainer feeds it batches sampled from the replay buffer
+    (PPO instead consumes each collector batch, see :meth:`ProximalPolicyOptimization.update_on_policy`)."""
+
+    @abc.abstractmethod
+    def update(self, batch: TensorDictBase) -> Dict[str, float]:
+        """One gradient update on a replay batch; returns scalars to log."""
+
+
+class DeterministicActorCritic(ReplayAlgorithm):
     """TD3 and the SD3 family: a critic step every update, an actor step and a soft target
     update every ``policy_delay`` updates (TD3: 2, the authors' SD3: 1), as in TorchRL's
     sota-implementations/td3 (TorchRL losses leave delays to the training script)."""
@@ -134,7 +140,7 @@ class DeterministicActorCritic(Algorithm):
         return out
 
 
-class SoftActorCritic(Algorithm):
+class SoftActorCritic(ReplayAlgorithm):
     """SAC with TorchRL's SACLoss (v2: no state-value network), learned temperature."""
 
     family = STOCHASTIC
