@@ -170,6 +170,18 @@ def test_balls_rise_and_float_in_fluid_at_rest():
     assert not td["metrics", "unstable"].any()
 
 
+
+@pytest.mark.parametrize("name, moving", [("scoop_balls", True), ("scoop_target_balls", False)])
+def test_scoop_fluid_starts_as_in_the_reference(name, moving):
+    """The slabs start at U[-2, 2] m/s in scoop balls and at rest in scoop target balls (A.2/A.3)."""
+    assert ScoopConfig(target_balls=not moving).slab_speed == (2.0 if moving else 0.0)
+    env = make_env(name, num_envs=2, seed=0)
+    env.reset()
+    for b in range(2):
+        p = env.solver.particles(b)
+        speed = np.abs(p["v"][p["active"] & (p["mat"] == int(Material.FLUID))][:, 0])
+        assert (speed.max() > 0.01) == moving, speed.max()
+
 def test_spoon_reward_counts_balls_in_the_cavity():
     task = make_task("scoop_balls")
     env = FluidSolidEnv(task, num_envs=1, seed=0)

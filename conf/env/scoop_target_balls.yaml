@@ -12,4 +12,4 @@ weight_bad: 0.4           # w-
 min_balls_for_rest: 2
 rigid_balls: true
 ball_density: 1.8
-slab_speed: 2.0           # m/s: each fluid slab starts at U[-slab_speed, slab_speed] (0: fluid at rest)
+slab_speed: 0.0           # m/s: fluid at rest, as the reference's target-ball scene (scoop_balls: U[-2, 2] per slab)

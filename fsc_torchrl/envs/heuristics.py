@@ -18,9 +18,9 @@ class ScoopHeuristic:
     The balls behave almost like tracers of the sloshing flow (a spoon coming at a ball from the
     side pushes it away with its bow wave), so the heuristic does not chase one: it keeps the
     cavity under the mean x of the balls (target variant: under the good ball whose cavity-wide
-    column holds the most good minus bad balls) while it dives at ``speed`` until the spoon's
-    bottom is within ``floor_gap`` of the floor, then rises at
-    ``speed``, lifting the column of fluid above the cavity with the balls in it, and once at the
+    column holds the most good minus bad balls; :func:`make_heuristic` gives that variant the
+    :class:`ScoopTargetHeuristic`) while it dives at ``speed`` until the spoon's bottom is within
+    ``floor_gap`` of the floor, then rises at ``speed``, lifting the column of fluid above the cavity with the balls in it, and once at the
     goal's height holds the spoon at the goal (PD control), upright. Vertical speeds are tracked
     with a proportional acceleration that closes the error in ``response_steps`` steps; gains
     are in 1/s^2 and 1/s; actions are accelerations divided by the task's acceleration scales,
@@ -71,6 +71,73 @@ class ScoopHeuristic:
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         return td.set("action", torch.as_tensor(self.actions(), device=td.device))
+
+
+class ScoopTargetHeuristic(ScoopHeuristic):
+    """Scoop target balls: wait, then dip under one good ball and lift it out with its column.
+
+    Plunging to the floor (the :class:`ScoopHeuristic`) lifts a cavity-wide column of fluid
+    with every ball in it, mostly bad ones here. Instead the spoon hovers at ``hover_height``
+    (m, its centre) for ``wait_steps`` steps while the tank settles and the balls rise, over the
+    good ball whose column is best: ``good_weight`` per good ball minus ``bad_weight`` per bad
+    ball within ``column_width`` cavity half-widths of it and above the depth the spoon will
+    reach, plus ``height_weight`` (1/m) times its height (balls near the surface are scooped
+    more surely). It then dives at ``dive_speed`` (m/s) until the cavity's bottom is ``dip`` (m)
+    below that ball (or near the floor), rises at ``rise_speed`` and holds at the goal, upright.
+    If no good ball is in the spoon at the goal before step ``retry_until``, it tries again.
+    """
+
+    HOVER, DIVE, RISE, HOLD = range(4)
+
+    def __init__(self, env: FluidSolidEnv, hover_height: float = 0.75, wait_steps: int = 60,
+                 dive_speed: float = 2.0, rise_speed: float = 2.0, dip: float = 0.08, column_width: float = 1.6,
+                 good_weight: float = 1.0, bad_weight: float = 2.0, height_weight: float = 3.0,
+                 retry_until: int = 110, **gains):
+        super().__init__(env, **gains)
+        self.hover_height, self.wait_steps = hover_height, wait_steps
+        self.dive_speed, self.rise_speed, self.dip = dive_speed, rise_speed, dip
+        self.column_width, self.retry_until = column_width, retry_until
+        self.good_weight, self.bad_weight, self.height_weight = good_weight, bad_weight, height_weight
+        self.phase = np.full(env.num_envs, self.HOVER)
+        self._target_x_spoon = np.zeros(env.num_envs)  # spoon centre x the dive aims at (m)
+
+    def _target_ball(self, pos: np.ndarray, bad: np.ndarray) -> np.ndarray:
+        """``[B]`` index of the good ball with the best column (see the class docstring)."""
+        x, y = pos[..., 0], pos[..., 1]
+        column = np.abs(x[:, :, None] - x[:, None, :]) < self.column_width * self.half_width
+        lifted = y[:, None, :] > y[:, :, None] - self.dip  # [B, candidate, ball]: above its dive depth
+        near = column & lifted
+        score = (self.good_weight * (near & ~bad[:, None, :]).sum(-1) - self.bad_weight * (near & bad[:, None, :]).sum(-1)
+                 + self.height_weight * y)
+        return np.argmax(np.where(bad, -np.inf, score), axis=1)
+
+    def actions(self) -> np.ndarray:
+        solver, scene, cfg = self.env.solver, self.task.scene, self.task.config
+        spoon, pos = solver.driver_state(), solver.body_state()["position"]
+        c, v = spoon["center"][:, 0], spoon["velocity"][:, 0]
+        angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
+        steps, bad, phase = np.asarray(self.env.steps).reshape(-1), self.task.bad_balls, self.phase
+        phase[steps == 0] = self.HOVER
+        k = self._target_ball(pos, bad)
+        ball = pos[np.arange(len(pos)), k]
+        bottom = c[:, 1] + self.bottom
+        phase[(phase == self.HOVER) & (steps >= self.wait_steps)] = self.DIVE
+        phase[(phase == self.DIVE) & ((bottom < ball[:, 1] - self.dip) | (bottom < self.floor + self.floor_gap))] = self.RISE
+        goal = np.asarray(cfg.goal)
+        phase[(phase == self.RISE) & (c[:, 1] >= goal[1])] = self.HOLD
+        no_good = ~(self.task.balls_in_spoon(solver) & ~bad).any(axis=1)
+        phase[(phase == self.HOLD) & no_good & (steps < self.retry_until)] = self.DIVE
+        aiming = phase <= self.DIVE
+        self._target_x_spoon = np.where(aiming, ball[:, 0] - self.cavity_x, self._target_x_spoon)
+        target_x = np.where(phase == self.HOLD, goal[0], self._target_x_spoon)
+        ax = self.kp * (target_x - c[:, 0]) - self.kd * v[:, 0]
+        hold_y = np.where(phase == self.HOVER, self.hover_height, goal[1])
+        vy = np.where(phase == self.DIVE, -self.dive_speed, self.rise_speed)
+        ay = np.where((phase == self.HOVER) | (phase == self.HOLD), self.kp * (hold_y - c[:, 1]) - self.kd * v[:, 1],
+                      (vy - v[:, 1]) / (self.response_steps * solver.config.control_dt))
+        alpha = -self.kp_angle * angle - self.kd_angle * omega
+        action = np.stack([ax / scene.accel_scale, ay / scene.accel_scale, alpha / scene.angular_accel_scale], axis=1)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
 
 
 class SqueezeHeuristic:
@@ -133,6 +200,8 @@ HEURISTICS = {"scoop": ScoopHeuristic, "squeeze": SqueezeHeuristic}
 def make_heuristic(env: FluidSolidEnv):
     """The scripted policy of ``env``'s task family."""
     family = type(env.task).__module__.rsplit(".", 1)[-1]
+    if family == "scoop" and env.task.config.target_balls:
+        return ScoopTargetHeuristic(env)
     try:
         return HEURISTICS[family](env)
     except KeyError:

@@ -22,10 +22,14 @@ density x area (the code's fixed particle volume made them ~2.5x heavier, so the
 balls of density 1.8 float on fluid of 3.2, "balls floating in a tank"); every random draw is
 seeded. Observation: ball positions, 0.1 x ball velocities, spoon ``[cx, cy, 0.1 angle, 0.1 vx,
 0.1 vy, 0.1 omega]`` (the code's scales), then c for the target variant. Episodes: 150 steps,
-time limit = truncation.
+time limit = truncation. Both variants share scoop balls' scene (spoon, fluid, densities); the
+target variant starts the fluid at rest, as the authors' scoop-good-balls code does (A.3): in
+a tank sloshing at up to 2 m/s the balls are carried about almost like tracers, and picking
+out the good ones becomes a matter of luck.
 """
 
 from dataclasses import dataclass, replace
+from typing import Optional
 
 import numpy as np
 
@@ -53,9 +57,9 @@ class ScoopConfig:
     rigid_balls: bool = True  #: shape-matched balls; False: soft elastic balls (as the authors)
     ball_density: float = 1.8  #: kg/m^2
     soft_ball_youngs_modulus: float = 1400.0  #: Pa m, for rigid_balls=False
-    #: each of the two fluid slabs starts moving horizontally at U[-slab_speed, slab_speed] (m/s),
-    #: as in the reference; 0 starts the fluid at rest
-    slab_speed: float = 2.0
+    #: each of the two fluid slabs starts moving horizontally at U[-slab_speed, slab_speed] (m/s);
+    #: None: as in the reference, 2.0 for scoop balls and 0.0 (fluid at rest) for target balls
+    slab_speed: Optional[float] = None
 
     def __post_init__(self):
         if self.quality not in QUALITIES:
@@ -64,6 +68,8 @@ class ScoopConfig:
             raise ValueError(f"n_bad must be in 1..{len(TARGET_BALL_CENTERS) - 1}, got {self.n_bad}")
         if int(self.max_steps) != self.max_steps or self.max_steps < 1:
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+        if self.slab_speed is None:
+            self.slab_speed = 0.0 if self.target_balls else 2.0
         if not (np.isfinite(self.slab_speed) and self.slab_speed >= 0):
             raise ValueError(f"slab_speed must be >= 0 (m/s), got {self.slab_speed!r}")
 
