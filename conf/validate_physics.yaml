@@ -1,5 +1,5 @@
 # Physics validation of the MPM simulator.
-#   python recipes/validate_physics.py case=<dam_break|hydrostatic|flotation|rigidity> out_dir=DIR
+#   python recipes/validate_physics.py case=<dam_break|hydrostatic|flotation|rigidity|buoyant_rise> out_dir=DIR
 # writes DIR/<name>.json and DIR/<name>.png. Case parameters live in conf/case/<name>.yaml and can
 # be overridden on the command line, e.g. case.cells_per_a=32 case.duration_s=0.25.
 defaults:

@@ -161,10 +161,51 @@ def test_rigidity_pairwise_distances(dim, cells, duration):
 
 
 # ----------------------------------------------------------------------------------------------
+# buoyant rise
+# ----------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def buoyant_rise():
+    # ~6 s: 0.96 and 1.28 cells per ball radius; 1.25 is heavier than the fluid
+    return V.buoyant_rise(resolutions=(48, 64), density_ratios=(0.16, 0.56, 1.25), duration_s=0.15)
+
+
+def test_buoyant_rise_checks_and_physics(buoyant_rise):
+    assert buoyant_rise["all_checks_passed"], buoyant_rise["checks"]
+    assert {"lighter_rises_faster_res48", "light_balls_rise_res64", "stable_res64",
+            "finer_grid_rises_faster"} <= set(buoyant_rise["checks"])
+    cases = {(c["resolution"], c["density_ratio"]): c for c in buoyant_rise["cases"]}
+    assert len(cases) == 6
+    for res in (48, 64):
+        light, mid, heavy = (cases[res, r] for r in (0.16, 0.56, 1.25))
+        assert light["rise_m"] > mid["rise_m"] > 0.005
+        assert heavy["rise_m"] < -0.005 and heavy["mean_rise_speed_m_s"] < 0, heavy  # sinks
+        assert not any(c["unstable"] for c in (light, mid, heavy))
+        # the ball stands for the fluid it displaces: about pi r^2 (lattice counts at ~1 cell/radius)
+        assert light["ball_area_m2"] == pytest.approx(math.pi * 0.02**2, rel=0.25)
+    heavy = cases[64, 1.25]
+    assert heavy["terminal_speed_m_s"] < 0 and heavy["ideal_initial_acceleration_m_s2"] < 0
+    # the known fidelity limit: far slower than the ideal inviscid rise, faster on the finer grid
+    c = cases[64, 0.56]
+    assert c["cells_per_radius"] == pytest.approx(1.28)
+    assert 0 < c["speed_over_terminal"] < 0.5 and 0 < c["accel_over_ideal"] < 1
+    assert c["ideal_initial_acceleration_m_s2"] == pytest.approx(60 * 0.44 / 1.56)
+    assert c["terminal_speed_m_s"] == pytest.approx(math.sqrt(math.pi * 0.02 * 60 * 0.44))
+    assert c["mean_rise_speed_m_s"] > 1.3 * cases[48, 0.56]["mean_rise_speed_m_s"]
+    lines = V.summary_lines("buoyant_rise", buoyant_rise)
+    assert sum(line.startswith("buoyant_rise res ") for line in lines) == 6
+    assert not any("[FAIL]" in line for line in lines)
+
+
+def test_buoyant_rise_plot(buoyant_rise, tmp_path):
+    V.plot_case("buoyant_rise", json.loads(json.dumps(V.to_json(buoyant_rise))), tmp_path / "rise.png")
+    assert (tmp_path / "rise.png").stat().st_size > 10_000
+
+
+# ----------------------------------------------------------------------------------------------
 # registry, JSON and the recipe
 # ----------------------------------------------------------------------------------------------
 def test_registry_and_json_helpers():
-    assert set(V.CASES) == {"dam_break", "hydrostatic", "flotation", "rigidity"}
+    assert set(V.CASES) == {"dam_break", "hydrostatic", "flotation", "rigidity", "buoyant_rise"}
     out = V.to_json({"a": np.float32(1.5), "b": np.arange(3), "_private": 1, "c": [np.bool_(True)],
                      "d": float("nan")})
     assert out == {"a": 1.5, "b": [0, 1, 2], "c": [True], "d": None}

@@ -24,6 +24,12 @@ Cases (:data:`CASES`):
 ``rigidity`` (2D and 3D, see ``dims``)
     A shape-matched body spun up and dropped into a pool tumbles; every pairwise distance of
     its particles must keep its initial value (max relative error < 1e-3).
+``buoyant_rise`` (2D, several grid resolutions)
+    Light rigid balls (density ratio 0.16-0.875) rise from rest through still fluid; their
+    rise speed and initial acceleration against the ideal inviscid cylinder (added mass 1,
+    drag-limited terminal speed with C_d = 1). Documents a known limit: a ball 1-3 cells in
+    radius drags fluid nodes along and rises far slower than that; the checks are invariants
+    (lighter rises faster, every light ball rises, the finer grid rises faster).
 
 Every function takes resolution / duration arguments so that tests can run it small.
 """
@@ -182,6 +188,39 @@ def _finish(result: dict, t_start: float) -> dict:
 def _snapshot(p: dict, every: int = 1) -> dict:
     sel = p["active"]
     return {"x": p["x"][sel][::every].astype(np.float32), "mat": p["mat"][sel][::every]}
+
+
+def _body_in_pool_envs(domain: Domain, fluid: FluidMaterial, shape, centre, densities: Sequence[float],
+                       pool_lo, pool_hi, seed: int, displaced_volume: bool = False) -> tuple:
+    """``(layout, states, spacing)``: one env per body density, all on one shared layout (same
+    capacity). Env ``k`` holds ``shape`` sampled on a regular lattice at the fluid's particle
+    spacing at ``centre`` (density ``densities[k]``) in a pool of fluid filling the box
+    ``[pool_lo, pool_hi]`` on a jittered lattice, less the fluid inside the body. With
+    ``displaced_volume`` the body's particles together stand for the volume of the fluid left
+    out (so that its mass is exactly ``density / fluid density`` x that fluid's mass; a small
+    body's lattice count and the jittered fluid count in it differ by up to ~20%)."""
+    centre = np.asarray(centre, dtype=np.float64)
+
+    def build(k, capacity=None):
+        builder = SceneBuilder(domain, fluid, rng=np.random.default_rng(seed + k))
+        sp = builder.spacing
+        body = geometry.sample_shape(shape, centre, sp, domain.dim)
+        pts = geometry.jittered_lattice(pool_lo, pool_hi, sp, np.random.default_rng(seed + 1000 + k), 1.0)
+        inside = shape.contains(pts - centre)
+        body_sp = sp * (inside.sum() / len(body)) ** (1.0 / domain.dim) if displaced_volume else None
+        builder.add_body(body, density=float(densities[k]), spacing=body_sp)
+        builder.add_fluid(pts[~inside])
+        return builder.build(capacity), sp
+
+    capacity = max(build(k)[0][0].capacity for k in range(len(densities)))
+    states, layout, spacing = [], None, None
+    for k in range(len(densities)):
+        (lay, st), spacing = build(k, capacity)
+        if layout is not None and lay != layout:
+            raise RuntimeError("the envs of a batched validation case must share one layout")
+        layout = lay
+        states.append(st)
+    return layout, states, spacing
 
 
 def _tilt(rotation: np.ndarray) -> float:
@@ -504,22 +543,8 @@ def flotation_single_dim(dim: int = 2, density_ratios: Sequence[float] = (0.3, 0
     centre = lo + 0.5 * pool
     centre[1] = lo[1] + depth - initial_draft_size * size_m + half[1]
 
-    def build(k, capacity=None):
-        builder = SceneBuilder(domain, fluid, rng=np.random.default_rng(seed + k))
-        sp = builder.spacing
-        builder.add_body(geometry.sample_shape(geometry.Box(tuple(half)), centre, sp, dim), density=ratios[k] * rho)
-        pts = geometry.jittered_lattice(lo, lo + pool, sp, np.random.default_rng(seed + 1000 + k), 1.0)
-        builder.add_fluid(pts[~np.all(np.abs(pts - centre) < half, axis=1)])
-        return builder.build(capacity), sp
-
-    capacity = max(build(k)[0][0].capacity for k in range(len(ratios)))
-    states, layout, spacing = [], None, None
-    for k in range(len(ratios)):
-        (lay, st), spacing = build(k, capacity)
-        if layout is not None and lay != layout:
-            raise RuntimeError("flotation envs must share one layout")
-        layout = lay
-        states.append(st)
+    layout, states, spacing = _body_in_pool_envs(domain, fluid, geometry.Box(tuple(half)), centre,
+                                                 [r * rho for r in ratios], lo, lo + pool, seed)
     flow_speed = math.sqrt(2 * g * size_m)
     dt, substeps = time_step(record_interval_s, dx, fluid.sound_speed, flow_speed, cfl)
     gravity = (0.0, -g) + ((0.0,) if dim == 3 else ())
@@ -786,11 +811,181 @@ def rigidity(dims: Sequence[int] = (2, 3), cells_per_size: int = 8, duration_s: 
     return _finish(result, t_start)
 
 
+# ----------------------------------------------------------------------------------------------
+# buoyant rise
+# ----------------------------------------------------------------------------------------------
+def ideal_rise(t, ratio: float, radius_m: float, gravity_m_s2: float, drag_coefficient: float = 1.0) -> tuple:
+    """Ideal rise of a 2D cylinder from rest, ``(a0, v_t, y(t) - y(0))``: added-mass coefficient 1
+    gives ``(rho_b + rho_f) dv/dt = (rho_f - rho_b) g - rho_f C_d v|v| / (pi r)``, so that
+    ``a0 = g (1 - ratio) / (1 + ratio)``, ``v_t = sqrt(pi r g (1 - ratio) / C_d)`` (signed: < 0 for a
+    sinking ball), ``v = v_t tanh(a0 t / v_t)`` and ``y - y0 = (v_t^2 / a0) ln cosh(a0 t / v_t)``."""
+    g, t = float(gravity_m_s2), np.asarray(t, dtype=np.float64)
+    a0 = g * (1.0 - ratio) / (1.0 + ratio)
+    v_t = math.copysign(math.sqrt(math.pi * radius_m * g * abs(1.0 - ratio) / drag_coefficient), 1.0 - ratio)
+    if v_t == 0.0:
+        return a0, v_t, np.zeros_like(t)
+    return a0, v_t, v_t**2 / a0 * np.log(np.cosh(a0 * t / v_t))
+
+
+def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequence[float] = (0.16, 0.56, 0.875),
+                 radius_m: float = 0.02, depth_m: float = 0.25, fluid_density_kg_m3: float = 3.2,
+                 bulk_modulus: float = 1400.0, gravity_m_s2: float = 60.0, duration_s: float = 0.4,
+                 record_interval_s: float = 0.008, rise_window_s: float = 0.2, accel_window_s: float = 0.04,
+                 tank_m: float = 1.0, surface_height_m: float = 0.5, viscosity_pa_s: float = 0.0,
+                 max_grid_speed_m_s: float = 10.0, dt_at_res64_s: float = 4.0e-4, drag_coefficient: float = 1.0,
+                 resolution_ratio: float = 0.56, seed: int = 0) -> dict:
+    """A light rigid ball rises from rest through still fluid, against the ideal inviscid estimate,
+    for each grid resolution in ``resolutions`` (2D).
+
+    The scene is the scoop task's: a ``tank_m`` square tank (slip walls, :data:`BOUNDARY_CELLS`
+    walls) of ``resolutions[i]`` cells per side, fluid of ``fluid_density_kg_m3`` (kg/m^2),
+    ``bulk_modulus`` (Pa) and ``viscosity_pa_s`` up to ``y = surface_height_m`` (domain
+    coordinates), gravity ``gravity_m_s2``, grid speeds clamped to ``max_grid_speed_m_s`` and
+    ``dt = dt_at_res64_s * 64 / res``. A shape-matched ball of ``radius_m`` starts at rest
+    ``depth_m`` below the surface at mid width; one env per density ratio, simulated together. Its
+    particles stand for the volume of the fluid left out where it sits (``ball_area_m2``), so
+    that its mass is exactly ``ratio x`` that fluid's mass: at 1-3 cells per radius the ball's
+    lattice count and the jittered fluid count in the disc differ by up to 20%, which would
+    otherwise shift the effective ratio (0.875 -> 0.97 in one env at res 64). Its centre height is recorded every ``record_interval_s``; per
+    (resolution, ratio):
+
+    ``rise_m``
+        height gained relative to the far-field fluid (``rise_series_m``: centre height minus its
+        start minus the mean height shift ``fluid_shift_m`` of the fluid at the ball's starting
+        height farther than ``tank_m / 4`` along x) by ``duration_s`` or by the first record where
+        the centre is within one radius of the initial surface height (the ball's top reached the
+        surface), whichever first. The pool starts uncompressed (J = 1), settles by ~``rho g H / K``
+        (~6% of its depth here) and rings acoustically (inviscid: undamped), which moves every ball
+        by 1-2 cm; the difference removes that (``rise_absolute_m`` keeps it);
+    ``mean_rise_speed_m_s``
+        that relative rise at ``t_w = min(rise_window_s, that time)``, over ``t_w``;
+    ``initial_acceleration_m_s2``
+        twice the quadratic coefficient of a least-squares fit of the relative rise over the
+        first ``accel_window_s``;
+
+    compared with the ideal 2D cylinder of added-mass coefficient 1 (:func:`ideal_rise`):
+    ``a0 = g (rho_f - rho_b) / (rho_b + rho_f)`` and the drag-limited terminal speed
+    ``v_t = sqrt(pi r g (rho_f - rho_b) / (C_d rho_f))`` with ``C_d = drag_coefficient = 1``, an
+    order-of-magnitude reference, not an exact law (``speed_over_terminal``, ``accel_over_ideal``).
+
+    This documents a known fidelity limit of the single-velocity-field coupling: a ball only 1-3
+    cells in radius drags a halo of fluid nodes with it and rises far slower than physics says
+    (almost like a tracer); the rise speeds up as the grid gets finer. The checks are invariants
+    that hold on the current simulator, not the fidelity target: lighter balls rise faster at
+    every resolution, every ball lighter than the fluid rises, every env stays finite, and the
+    finest grid gives a faster rise than the coarsest for the ratio nearest ``resolution_ratio``.
+    """
+    t_start = time.time()
+    g, rho, r_b = float(gravity_m_s2), float(fluid_density_kg_m3), float(radius_m)
+    ratios = [float(r) for r in density_ratios]
+    n_steps = int(round(duration_s / record_interval_s))
+    t = np.arange(n_steps + 1) * record_interval_s
+    n_fit = max(3, int(round(accel_window_s / record_interval_s)) + 1)
+    i_window = max(1, int(round(rise_window_s / record_interval_s)))
+    fluid = FluidMaterial(density=rho, bulk_modulus=float(bulk_modulus), viscosity=float(viscosity_pa_s))
+    centre = np.array([0.5 * tank_m, surface_height_m - depth_m])
+    top = surface_height_m - r_b  # the centre height at which the ball's top meets the initial surface
+    runs, cases, checks = [], [], {}
+    for res in [int(n) for n in resolutions]:
+        dx = tank_m / res
+        domain = Domain((tank_m, tank_m), dx=dx, boundary="slip", boundary_cells=BOUNDARY_CELLS)
+        lo = np.array(domain.interior_lo)
+        layout, states, spacing = _body_in_pool_envs(domain, fluid, geometry.Ball(r_b), centre,
+                                                     [r * rho for r in ratios], lo,
+                                                     [domain.interior_hi[0], surface_height_m], seed,
+                                                     displaced_volume=True)
+        substeps = max(1, int(round(record_interval_s * res / (64 * dt_at_res64_s))))
+        dt = record_interval_s / substeps
+        config = SolverConfig(dt=dt, substeps=substeps, gravity=(0.0, -g), max_grid_speed=max_grid_speed_m_s)
+        solver = MPMSolver(layout, config, num_envs=len(ratios))
+        solver.reset(states)
+        y = np.full((n_steps + 1, len(ratios)), np.nan)  # ball centre heights (m)
+        shift = np.full_like(y, np.nan)  # mean height of the far-field fluid band (m)
+        vmax, bands = [], None
+        for i in range(n_steps + 1):
+            if i > 0:
+                solver.step()
+            y[i] = solver.body_state()["position"][:, 0, 1]
+            ps = [solver.particles(k) for k in range(len(ratios))]
+            if bands is None:  # fluid at the ball's starting height, farther than tank_m / 4 along x
+                bands = [(p["mat"] == FLUID) & p["active"] & (np.abs(p["x"][:, 1] - centre[1]) < spacing)
+                         & (np.abs(p["x"][:, 0] - centre[0]) > 0.25 * tank_m) for p in ps]
+            shift[i] = [p["x"][b, 1].mean() for p, b in zip(ps, bands)]
+            vmax.append(max(float(np.sqrt(np.sum(p["v"] ** 2, axis=1)).max()) for p in ps))
+            if solver.unstable.all():
+                y[i + 1:], shift[i + 1:] = y[i], shift[i]  # unstable envs are frozen
+                break
+        shift -= shift[0]
+        rel = y - y[0] - shift  # rise relative to the far-field fluid, which settles and rings
+        unstable = solver.unstable | ~np.all(np.isfinite(rel), axis=0)
+        run_cases = []
+        for k, ratio in enumerate(ratios):
+            yk, rk = y[:, k], rel[:, k]
+            at_top = np.flatnonzero(yk >= top)
+            i_end = int(at_top[0]) if len(at_top) else n_steps
+            i_w = min(i_window, i_end)
+            speed = float(rk[i_w] / t[i_w])
+            fit = np.isfinite(rk[:n_fit]).all()
+            accel = float(2.0 * np.polyfit(t[:n_fit], rk[:n_fit], 2)[0]) if fit else float("nan")
+            a0, v_t, _ = ideal_rise(0.0, ratio, r_b, g, drag_coefficient)
+            run_cases.append({
+                "resolution": res, "density_ratio": ratio, "dx_m": dx, "cells_per_radius": r_b / dx,
+                "ball_area_m2": float(states[k].volume[:layout.n_body_particles].astype(np.float64).sum()),
+                "rise_m": float(rk[i_end]), "rise_absolute_m": float(yk[i_end] - yk[0]),
+                "rise_end_s": float(t[i_end]), "reached_surface": bool(len(at_top)),
+                "mean_rise_speed_m_s": speed, "initial_acceleration_m_s2": accel,
+                "ideal_initial_acceleration_m_s2": a0, "terminal_speed_m_s": v_t,
+                "speed_over_terminal": speed / v_t if v_t else None, "accel_over_ideal": accel / a0 if a0 else None,
+                "unstable": bool(unstable[k]), "y_m": yk.tolist(), "fluid_shift_m": shift[:, k].tolist(),
+                "rise_series_m": rk.tolist(),
+            })
+        cases += run_cases
+        runs.append({"resolution": res, "dx_m": dx, "dt_s": dt, "substeps_per_record": substeps,
+                     "grid": list(domain.res), "n_particles": int(layout.capacity),
+                     "n_body_particles": int(layout.n_body_particles), "cells_per_radius": r_b / dx,
+                     "max_particle_speed": vmax, "sound_speed_m_s": fluid.sound_speed})
+        by_ratio = sorted(run_cases, key=lambda c: c["density_ratio"])
+        gaps = [a["mean_rise_speed_m_s"] - b["mean_rise_speed_m_s"] for a, b in zip(by_ratio, by_ratio[1:])]
+        checks[f"lighter_rises_faster_res{res}"] = _check(
+            min(gaps) if gaps else 0.0, 0.0, all(d > 0 for d in gaps),
+            "min over neighbouring density ratios of the lighter ball's mean rise speed minus the heavier's (m/s)")
+        light = [c["rise_m"] for c in run_cases if c["density_ratio"] < 1.0]
+        if light:
+            checks[f"light_balls_rise_res{res}"] = _check(min(light), 0.0, min(light) > 0,
+                                                          "smallest rise (m) of the balls lighter than the fluid")
+        checks[f"stable_res{res}"] = _check(bool(unstable.any()), False, not unstable.any(),
+                                            "every env stayed finite")
+    light = [r for r in ratios if r < 1.0]
+    if len(set(int(n) for n in resolutions)) > 1 and light:
+        ref = min(light, key=lambda r: abs(r - resolution_ratio))
+        lo_res, hi_res = min(int(n) for n in resolutions), max(int(n) for n in resolutions)
+        speed = {c["resolution"]: c["mean_rise_speed_m_s"] for c in cases if c["density_ratio"] == ref}
+        checks["finer_grid_rises_faster"] = _check(
+            speed[hi_res] / speed[lo_res] if speed[lo_res] else float("inf"), 1.0, speed[hi_res] > speed[lo_res],
+            f"mean rise speed at res {hi_res} / at res {lo_res}, density ratio {ref:g}")
+    result = {
+        "case": "buoyant_rise", "dim": 2,
+        "params": {"resolutions": [int(n) for n in resolutions], "density_ratios": ratios, "radius_m": r_b,
+                   "depth_m": depth_m, "fluid_density_kg_m3": rho, "bulk_modulus": bulk_modulus,
+                   "sound_speed_m_s": fluid.sound_speed, "gravity_m_s2": g, "duration_s": duration_s,
+                   "record_interval_s": record_interval_s, "rise_window_s": rise_window_s,
+                   "accel_window_s": accel_window_s, "tank_m": tank_m, "surface_height_m": surface_height_m,
+                   "viscosity_pa_s": viscosity_pa_s, "max_grid_speed_m_s": max_grid_speed_m_s,
+                   "dt_at_res64_s": dt_at_res64_s, "drag_coefficient": drag_coefficient,
+                   "resolution_ratio": resolution_ratio, "seed": seed, "boundary": "slip"},
+        "t": t.tolist(), "runs": runs, "cases": cases, "checks": checks,
+        "units": {"t": "s", "y_m": "m (ball centre height, domain coordinates)", "rise_m": "m",
+                  "mean_rise_speed_m_s": "m/s", "initial_acceleration_m_s2": "m/s^2", "cells_per_radius": "1"},
+    }
+    return _finish(result, t_start)
+
+
 CASES: Dict[str, Callable[..., dict]] = {
     "dam_break": dam_break,
     "hydrostatic": hydrostatic,
     "flotation": flotation,
     "rigidity": rigidity,
+    "buoyant_rise": buoyant_rise,
 }
 
 
@@ -861,6 +1056,15 @@ def summary_lines(name: str, result: dict) -> list:
                          f"turning {r['total_rotation_rad']:.1f} rad "
                          f"(max {math.degrees(r['max_angle_from_initial_rad']):.0f}"
                          f" deg from the start)")
+    elif name == "buoyant_rise":
+        for c in result["cases"]:
+            sv = "n/a" if c["speed_over_terminal"] is None else f"{c['speed_over_terminal']:.2f}"
+            av = "n/a" if c["accel_over_ideal"] is None else f"{c['accel_over_ideal']:.2f}"
+            lines.append(f"buoyant_rise res {c['resolution']} ratio {c['density_ratio']:g}: "
+                         f"{c['cells_per_radius']:.2f} cells/radius, rise {c['rise_m'] * 1e3:+.0f} mm by "
+                         f"{c['rise_end_s']:.2f} s; mean rise speed {c['mean_rise_speed_m_s']:+.3f} m/s = {sv} v_t "
+                         f"({c['terminal_speed_m_s']:+.2f} m/s); initial accel {c['initial_acceleration_m_s2']:+.1f}"
+                         f" m/s^2 = {av} a0 ({c['ideal_initial_acceleration_m_s2']:+.1f} m/s^2)")
     for key, c in result.get("checks", {}).items():
         v = c["value"]
         vs = f"{v:.4g}" if isinstance(v, float) else str(v)
@@ -984,6 +1188,36 @@ def plot_case(name: str, result: dict, path) -> None:
         ax1.grid(alpha=0.3)
         ax2.set_xlabel("t (s)"); ax2.set_ylabel("rotation (rad)"); ax2.legend(fontsize=7); ax2.grid(alpha=0.3)
         fig.suptitle("Rigidity of a shape-matched cross tumbling in fluid", fontsize=10)
+    elif name == "buoyant_rise":
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        par, t = result["params"], np.asarray(result["t"])
+        resolutions = sorted({c["resolution"] for c in result["cases"]})
+        styles = ["-", "--", "-.", ":"]
+        for j, ratio in enumerate(par["density_ratios"]):
+            col = f"C{j}"
+            cs = sorted((c for c in result["cases"] if c["density_ratio"] == ratio), key=lambda c: c["resolution"])
+            for c in cs:
+                ax1.plot(t, c["rise_series_m"], styles[resolutions.index(c["resolution"]) % 4], color=col, lw=1,
+                         label=f"ratio {ratio:g}, res {c['resolution']} ({c['cells_per_radius']:.1f} cells/r)")
+            ideal = ideal_rise(t, ratio, par["radius_m"], par["gravity_m_s2"], par["drag_coefficient"])[2]
+            floor = par["surface_height_m"] - par["depth_m"] - par["radius_m"]  # about; the wall is 3 cells thick
+            ax1.plot(t, np.clip(ideal, -floor, par["depth_m"] - par["radius_m"]), color=col, lw=2.5, alpha=0.3,
+                     label=f"ratio {ratio:g}, ideal (C_d = {par['drag_coefficient']:g})")
+            light = [c for c in cs if c["speed_over_terminal"] is not None]
+            ax2.plot([c["cells_per_radius"] for c in light], [c["speed_over_terminal"] for c in light], "o-",
+                     color=col, label=f"ratio {ratio:g}: mean speed / v_t")
+            ax2.plot([c["cells_per_radius"] for c in light], [c["accel_over_ideal"] for c in light], "s--",
+                     color=col, mfc="none", label=f"ratio {ratio:g}: initial accel / a0")
+        ax1.axhline(par["depth_m"] - par["radius_m"], color="gray", lw=0.6)
+        ax1.set_ylim(top=1.6 * (par["depth_m"] - par["radius_m"]))
+        ax1.set_xlabel("t (s)"); ax1.set_ylabel("rise relative to the far-field fluid (m)")
+        ax1.legend(fontsize=6, ncol=2, loc="upper left"); ax1.grid(alpha=0.3)
+        ax1.set_title("ball centre rise (grey line: top of the ball at the initial surface)", fontsize=9)
+        ax2.axhline(1.0, color="k", lw=0.8, ls=":")
+        ax2.set_xlabel("grid cells per ball radius"); ax2.set_ylabel("simulated / ideal")
+        ax2.legend(fontsize=6); ax2.grid(alpha=0.3); ax2.set_title("fidelity vs resolution", fontsize=9)
+        fig.suptitle(f"Buoyant rise of a rigid ball (r = {par['radius_m']} m, 2D, inviscid, "
+                     f"g = {par['gravity_m_s2']:g} m/s^2)", fontsize=10)
     else:
         raise ValueError(f"unknown case {name!r}; valid: {sorted(CASES)}")
     fig.tight_layout()
