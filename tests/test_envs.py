@@ -170,7 +170,6 @@ def test_balls_rise_and_float_in_fluid_at_rest():
     assert not td["metrics", "unstable"].any()
 
 
-
 @pytest.mark.parametrize("name, moving", [("scoop_balls", True), ("scoop_target_balls", False)])
 def test_scoop_fluid_starts_as_in_the_reference(name, moving):
     """The slabs start at U[-2, 2] m/s in scoop balls and at rest in scoop target balls (A.2/A.3)."""
@@ -181,6 +180,7 @@ def test_scoop_fluid_starts_as_in_the_reference(name, moving):
         p = env.solver.particles(b)
         speed = np.abs(p["v"][p["active"] & (p["mat"] == int(Material.FLUID))][:, 0])
         assert (speed.max() > 0.01) == moving, speed.max()
+
 
 def test_spoon_reward_counts_balls_in_the_cavity():
     task = make_task("scoop_balls")
