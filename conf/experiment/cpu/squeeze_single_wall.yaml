@@ -1,5 +1,5 @@
 # @package _global_
-# Squeeze with a single wall (paper 5.1, Table 1) sized for a 2-core CPU (about 12-15 minutes for two_step_sd3 on the
+# Squeeze with a single wall (paper 5.1, Table 1) sized for a 2-core CPU (measured: 6.5 minutes for two_step_sd3 with another run on the
 # project's shared machine): small quality (64^2), pooled fluid features, 128-128 networks,
 # K = 10 target samples, batch 128, lr 1e-3, 0.25 updates per frame, 40k frames.
 #   python recipes/train.py experiment=cpu/squeeze_single_wall algo=two_step_sd3 seed=0
