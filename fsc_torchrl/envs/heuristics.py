@@ -51,7 +51,7 @@ class ScoopHeuristic:
         return x[np.arange(len(x)), np.argmax(score, axis=1)]
 
     def actions(self) -> np.ndarray:
-        solver, scene, cfg = self.env.solver, self.task.scene, self.task.config
+        solver, cfg = self.env.solver, self.task.config
         spoon, balls = solver.driver_state(), solver.body_state()["position"]
         c, v = spoon["center"][:, 0], spoon["velocity"][:, 0]
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
@@ -65,6 +65,11 @@ class ScoopHeuristic:
         vy = np.where(self._rising, self.speed, -self.speed)
         ay = np.where(at_goal, self.kp * (goal[1] - c[:, 1]) - self.kd * v[:, 1],
                       (vy - v[:, 1]) / (self.response_steps * solver.config.control_dt))
+        return self._action(ax, ay, angle, omega)
+
+    def _action(self, ax, ay, angle, omega) -> np.ndarray:
+        """Actions ``[B, 3]`` from linear accelerations (m/s^2) and a PD hold of the spoon upright."""
+        scene = self.task.scene
         alpha = -self.kp_angle * angle - self.kd_angle * omega
         action = np.stack([ax / scene.accel_scale, ay / scene.accel_scale, alpha / scene.angular_accel_scale], axis=1)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
@@ -112,7 +117,7 @@ class ScoopTargetHeuristic(ScoopHeuristic):
         return np.argmax(np.where(bad, -np.inf, score), axis=1)
 
     def actions(self) -> np.ndarray:
-        solver, scene, cfg = self.env.solver, self.task.scene, self.task.config
+        solver, cfg = self.env.solver, self.task.config
         spoon, pos = solver.driver_state(), solver.body_state()["position"]
         c, v = spoon["center"][:, 0], spoon["velocity"][:, 0]
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
@@ -135,9 +140,7 @@ class ScoopTargetHeuristic(ScoopHeuristic):
         vy = np.where(phase == self.DIVE, -self.dive_speed, self.rise_speed)
         ay = np.where((phase == self.HOVER) | (phase == self.HOLD), self.kp * (hold_y - c[:, 1]) - self.kd * v[:, 1],
                       (vy - v[:, 1]) / (self.response_steps * solver.config.control_dt))
-        alpha = -self.kp_angle * angle - self.kd_angle * omega
-        action = np.stack([ax / scene.accel_scale, ay / scene.accel_scale, alpha / scene.angular_accel_scale], axis=1)
-        return np.clip(action, -1.0, 1.0).astype(np.float32)
+        return self._action(ax, ay, angle, omega)
 
 
 class SqueezeHeuristic:

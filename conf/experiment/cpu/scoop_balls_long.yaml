@@ -3,7 +3,7 @@
 # machine): the CPU-scale learning curve of one method, evaluated on 16 episodes every 20k frames.
 #   python recipes/train.py experiment=cpu/scoop_balls_long algo=two_step_sd3 seed=0 threads=1
 defaults:
-  - cpu/scoop_balls
+  - /experiment/cpu/scoop_balls
 collector:
   total_frames: 200000
 eval:

@@ -1,36 +1,6 @@
 # @package _global_
-# Squeeze target balls (paper 5.1, Table 1) with the paper's hyperparameters (reference notes C.1-C.4): 400-300 ReLU actors and
-# critics, batch 256, Adam lr 3e-4, gamma 0.99, tau 0.005, K = 50 target samples, one update per
-# frame, 5M transitions, paper quality (128^2) with the pretrained-encoder fluid features, 10
-# evaluation episodes. Pick the method with algo=...; FEDG stays off as in the paper's 2D results.
+# Squeeze target balls (paper 5.1, Table 1) with the paper's hyperparameters (paper/_common.yaml); pick the method with algo=...
 #   python recipes/train.py experiment=paper/squeeze_target_balls algo=two_step_sd3 seed=0
 defaults:
+  - /experiment/paper/_common
   - override /env: squeeze_target_balls
-  - override /features: encoder
-env:
-  quality: paper
-collector:
-  num_envs: 8
-  frames_per_batch: 1000
-  total_frames: 5000000
-  init_random_frames: 25000   # uniform warm-up (TD3 reference default)
-network:
-  hidden: [400, 300]
-  activation: relu
-target_samples: 50
-optim:
-  batch_size: 256
-  lr_actor: 3.0e-4
-  lr_critic: 3.0e-4
-  gamma: 0.99
-  tau: 0.005
-  utd_ratio: 1.0
-replay:
-  size: 1000000              # as the authors' buffers
-  storage: disk              # LazyMemmapStorage under <run_dir>/replay
-eval:
-  every_frames: 25000
-  episodes: 10
-  num_envs: 10
-checkpoint:
-  every_frames: 100000
