@@ -30,6 +30,8 @@ def test_unknown_names_and_options_list_the_valid_ones():
         make_env("scoop_balls", qualty="paper")
     with pytest.raises(ValueError, match="unknown quality"):
         make_env("scoop_balls", quality="huge")
+    with pytest.raises(ValueError, match="unknown rigid_coupling 'mixed'"):
+        make_env("squeeze_single_wall", rigid_coupling="mixed")
     assert set(SCOOP) <= set(ENVS)
 
 
@@ -143,13 +145,16 @@ def _local_depths(solver, env_id):
     return np.array(depths)
 
 
-def test_balls_rise_and_float_in_fluid_at_rest():
+@pytest.mark.parametrize("coupling", ["shared", "two_phase"])
+def test_balls_rise_and_float_in_fluid_at_rest(coupling):
     """Zero action is no calm test in scoop: the spoon starts diving at 3 m/s (as in the
     reference) and keeps bouncing through the tank, and the slabs start at up to 2 m/s. So
     here the fluid starts at rest and a PD action keeps the spoon above it: the balls, which
-    start between the slabs (the upper one falls onto them), must rise to the surface."""
+    start between the slabs (the upper one falls onto them), must rise to the surface (with
+    either ball-fluid coupling)."""
     n = 4
-    env = make_env("scoop_balls", num_envs=n, seed=0, slab_speed=0.0)
+    env = make_env("scoop_balls", num_envs=n, seed=0, slab_speed=0.0, rigid_coupling=coupling)
+    assert env.solver.describe()["rigid_coupling"] == coupling
     td = env.reset()
     scene = env.task.scene
     for _ in range(150):

@@ -27,17 +27,18 @@ def _mean_returns(env, seeds) -> dict:
 
 # Measured over 64 episodes (seeds 100-107 x 8 envs, small quality; mean +- standard error):
 #   scoop_balls            heuristic 114.7 +- 17.9   random  58.1 +- 10.6
+#   scoop_target_balls     heuristic  93.4 +- 17.8   random   4.0 +-  8.5  (dive beside, slide under, rise)
 # and over 32 episodes (seeds 100-103):
 #   squeeze_double_walls   heuristic 700.4 +- 57.0   random 322.6 +- 60.8
 #   squeeze_target_balls   heuristic 354.4 +- 32.1   random  61.9 +- 24.3
 # The tests below use 16 of those episodes (seeds 100, 101); the margins are about half the
-# measured gaps. squeeze_single_wall is checked in test_squeeze.py. On scoop_target_balls the
-# heuristic is not clearly better than random actions at small quality (64 episodes: 14.7 +- 5.9
-# vs 4.0 +- 8.4; an open point of the tracker: the balls rise too slowly to be picked out), so it
-# has no such test; its behaviour is tested below.
+# measured gaps (scoop_target_balls: heuristic 86.6 on those 16; its returns are all-or-nothing
+# per episode, a good ball scooped early ~200, a bad one alone ~-70). squeeze_single_wall is
+# checked in test_squeeze.py.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, margin", [
     ("scoop_balls", 25.0),
+    ("scoop_target_balls", 45.0),
     ("squeeze_double_walls", 150.0),
     ("squeeze_target_balls", 120.0),
 ])
@@ -77,37 +78,55 @@ def test_unknown_family_has_no_heuristic():
         make_heuristic(env)
 
 
-def test_scoop_target_heuristic_picks_the_good_ball_with_a_clean_column():
+def test_scoop_target_heuristic_picks_a_reachable_good_ball_with_a_clean_column_near_the_spoon():
     env = make_env("scoop_target_balls", num_envs=1, seed=0)
     policy = make_heuristic(env)
     assert isinstance(policy, ScoopTargetHeuristic)
-    w = policy.half_width
-    # ball 0 good, with a bad ball right above it; ball 2 good and alone but deeper; ball 4 good,
-    # alone, higher; bad balls never qualify even when alone and highest
-    pos = np.array([[[0.2, 0.40], [0.2 + 0.5 * w, 0.45], [0.5, 0.30], [0.62, 0.10], [0.85, 0.42], [0.05, 0.5]]])
-    bad = np.array([[False, True, False, True, False, True]])
-    assert policy._target_ball(pos, bad).tolist() == [4]
-    pos[0, 4, 1] = 0.2  # now ball 2 (higher, clean) wins over ball 4
-    assert policy._target_ball(pos, bad).tolist() == [2]
-    pos[0, 3] = [0.5, 0.33]  # a bad ball above ball 2's dive depth spoils its column
-    assert policy._target_ball(pos, bad).tolist() == [4]
+    w, cx = policy.half_width, policy.cavity_x
+    # good ball 0 with bad ball 1 in its column, good ball 2 alone, bad ball 3 alone
+    pos = np.array([[[0.3, 0.35], [0.3 + 0.5 * w, 0.35], [0.6, 0.35], [0.85, 0.35]]])
+    bad = np.array([[False, True, False, True]])
+    over = lambda x: np.array([x - cx])  # the spoon x that centres its cavity at x
+    assert policy._target_ball(pos, bad, over(0.3)).tolist() == [2]  # a clean column beats a short way
+    pos[0, 1, 0] = 0.95  # both columns clean: the one nearer the spoon; never a bad ball
+    assert policy._target_ball(pos, bad, over(0.3)).tolist() == [0]
+    assert policy._target_ball(pos, bad, over(0.6)).tolist() == [2]
+    assert policy._target_ball(pos, bad, over(0.85)).tolist() == [2]
+    # a ball the cavity cannot reach (the handle hits the left wall first) is not picked
+    pos[0, 0, 0] = policy.x_min + cx - 0.1
+    assert policy._target_ball(pos, bad, np.array([policy.x_min])).tolist() == [2]
 
 
-def test_scoop_target_heuristic_hovers_then_dives_under_a_good_ball_and_rises():
+def test_scoop_target_heuristic_dives_beside_the_ball_slides_under_it_and_rises():
     env = make_env("scoop_target_balls", num_envs=2, seed=0)
     policy = make_heuristic(env)
     td = env.reset()
-    heights, phases = [], []
-    for t in range(env.task.max_steps):
-        if t == policy.wait_steps:
-            k = policy._target_ball(env.solver.body_state()["position"], env.task.bad_balls)
-            assert not env.task.bad_balls[np.arange(2), k].any()
-        td = env.step(policy(td))["next"]
-        heights.append(env.solver.driver_state()["center"][:, 0, 1])
-        phases.append(policy.phase.copy())
-    heights, phases = np.array(heights), np.array(phases)
-    assert (phases[: policy.wait_steps - 1] == policy.HOVER).all()
-    hover = heights[20: policy.wait_steps - 1]  # it brakes the spoon's initial dive and holds it up
-    assert (hover > policy.hover_height - 0.08).all() and (hover < policy.hover_height + 0.03).all()
-    assert (heights[policy.wait_steps:].min(0) < policy.hover_height - 0.15).all()  # dived into the fluid
-    assert (phases == policy.RISE).any(0).all()  # and came back up
+    log = []
+    for _ in range(120):
+        td = policy(td)
+        assert td["action"].shape == (2, 3) and td["action"].abs().max() <= 1.0
+        td = env.step(td)["next"]
+        spoon = env.solver.driver_state()["center"][:, 0]
+        ball = env.solver.body_state()["position"][np.arange(2), policy.target]
+        log.append((policy.phase.copy(), spoon.copy(), ball.copy(), policy.target.copy()))
+    phases = np.array([p for p, _, _, _ in log])
+    assert not env.task.bad_balls[np.arange(2), log[0][3]].any()  # the target is a good ball
+    assert (phases == policy.RISE).any(0).any()  # (a ball pushed along can keep the other sweeping)
+    for i in range(2):
+        seen = phases[:, i]
+        assert seen[0] == policy.DIVE and (seen == policy.SWEEP).any()
+        t_sweep = int(np.argmax(seen == policy.SWEEP))
+        _, spoon, ball, _ = log[t_sweep]
+        # it reached the sweep depth (the rim under the ball) beside the ball, not over it
+        assert spoon[i, 1] < ball[i, 1] - policy.margin + 0.03
+        assert abs(spoon[i, 0] + policy.cavity_x - ball[i, 0]) > 0.5 * abs(policy.side_offset)
+        if not (seen == policy.RISE).any():
+            continue
+        t_rise = int(np.argmax(seen == policy.RISE))
+        _, spoon, ball, _ = log[t_rise]
+        assert abs(spoon[i, 0] + policy.cavity_x - ball[i, 0]) < policy.half_width  # cavity under the ball
+        later = np.array([s[i, 1] for _, s, _, _ in log[t_rise:]])
+        assert later[-1] > later[0]  # and rising
+    # a new episode dives again at a new target
+    policy(env.reset())
+    assert (policy.phase == policy.DIVE).all()

@@ -127,6 +127,18 @@ def test_flotation_2d_no_fluid_seeps_into_bodies_and_draft_within_half_a_cell(fl
         assert abs(c["draft"] - c["density_ratio"] * c["size"]) < 0.5 * c["dx"], c
 
 
+def test_flotation_2d_two_phase_coupling_floats_at_the_same_drafts():
+    # the two-phase coupling shares the pressure by volume: Archimedes holds as with one field
+    res = V.flotation(dims=(2,), density_ratios=(0.3, 0.8), cells_per_size=5, duration_s=2.5,
+                      rigid_coupling="two_phase")
+    assert res["params"]["rigid_coupling"] == "two_phase"
+    for c in res["cases"]:
+        assert abs(c["draft"] - c["density_ratio"] * c["size"]) < 0.5 * c["dx"], c
+        assert c["tilt_max_settled_rad"] < 0.05, c
+        assert c["fluid_in_body_final"] <= 0.02 * c["body_particles"], c
+    assert res["all_checks_passed"], res["checks"]
+
+
 def test_flotation_plot(flotation_2d, tmp_path):
     V.plot_case("flotation", flotation_2d, tmp_path / "flotation.png")
     assert (tmp_path / "flotation.png").stat().st_size > 10_000
@@ -165,34 +177,42 @@ def test_rigidity_pairwise_distances(dim, cells, duration):
 # ----------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def buoyant_rise():
-    # ~6 s: 0.96 and 1.28 cells per ball radius; 1.25 is heavier than the fluid
+    # ~40 s: 0.96 and 1.28 cells per ball radius, both couplings; 1.25 is heavier than the fluid
     return V.buoyant_rise(resolutions=(48, 64), density_ratios=(0.16, 0.56, 1.25), duration_s=0.15)
 
 
 def test_buoyant_rise_checks_and_physics(buoyant_rise):
     assert buoyant_rise["all_checks_passed"], buoyant_rise["checks"]
-    assert {"lighter_rises_faster_res48", "light_balls_rise_res64", "stable_res64",
-            "finer_grid_rises_faster"} <= set(buoyant_rise["checks"])
-    cases = {(c["resolution"], c["density_ratio"]): c for c in buoyant_rise["cases"]}
-    assert len(cases) == 6
-    for res in (48, 64):
-        light, mid, heavy = (cases[res, r] for r in (0.16, 0.56, 1.25))
-        assert light["rise_m"] > mid["rise_m"] > 0.005
-        assert heavy["rise_m"] < -0.005 and heavy["mean_rise_speed_m_s"] < 0, heavy  # sinks
-        assert not any(c["unstable"] for c in (light, mid, heavy))
-        # the ball stands for the fluid it displaces: about pi r^2 (lattice counts at ~1 cell/radius)
-        assert light["ball_area_m2"] == pytest.approx(math.pi * 0.02**2, rel=0.25)
-    heavy = cases[64, 1.25]
+    assert {"lighter_rises_faster_shared_res48", "light_balls_rise_two_phase_res64", "stable_two_phase_res64",
+            "finer_grid_rises_faster_shared", "two_phase_rises_faster_res64"} <= set(buoyant_rise["checks"])
+    cases = {(c["coupling"], c["resolution"], c["density_ratio"]): c for c in buoyant_rise["cases"]}
+    assert len(cases) == 12
+    for coupling in ("shared", "two_phase"):
+        for res in (48, 64):
+            light, mid, heavy = (cases[coupling, res, r] for r in (0.16, 0.56, 1.25))
+            assert light["rise_m"] > mid["rise_m"] > 0.005
+            assert heavy["rise_m"] < -0.005 and heavy["mean_rise_speed_m_s"] < 0, heavy  # sinks
+            assert not any(c["unstable"] for c in (light, mid, heavy))
+            # the ball stands for the fluid it displaces: about pi r^2 (lattice counts at ~1 cell/radius)
+            assert light["ball_area_m2"] == pytest.approx(math.pi * 0.02**2, rel=0.25)
+    heavy = cases["shared", 64, 1.25]
     assert heavy["terminal_speed_m_s"] < 0 and heavy["ideal_initial_acceleration_m_s2"] < 0
-    # the known fidelity limit: far slower than the ideal inviscid rise, faster on the finer grid
-    c = cases[64, 0.56]
+    # the shared coupling's fidelity limit: far slower than the ideal inviscid rise, faster on the finer grid
+    c = cases["shared", 64, 0.56]
     assert c["cells_per_radius"] == pytest.approx(1.28)
     assert 0 < c["speed_over_terminal"] < 0.5 and 0 < c["accel_over_ideal"] < 1
     assert c["ideal_initial_acceleration_m_s2"] == pytest.approx(60 * 0.44 / 1.56)
     assert c["terminal_speed_m_s"] == pytest.approx(math.sqrt(math.pi * 0.02 * 60 * 0.44))
-    assert c["mean_rise_speed_m_s"] > 1.3 * cases[48, 0.56]["mean_rise_speed_m_s"]
+    assert c["mean_rise_speed_m_s"] > 1.3 * cases["shared", 48, 0.56]["mean_rise_speed_m_s"]
+    # two_phase gives the ball its own momentum: it rises and sinks faster (measured 1.85-5.9x),
+    # with an initial acceleration nearer the ideal, never above it
+    for res in (48, 64):
+        for ratio in (0.56, 1.25):
+            two, one = cases["two_phase", res, ratio], cases["shared", res, ratio]
+            assert abs(two["mean_rise_speed_m_s"]) > 1.5 * abs(one["mean_rise_speed_m_s"]), (two, one)
+            assert one["accel_over_ideal"] < two["accel_over_ideal"] < 1.0
     lines = V.summary_lines("buoyant_rise", buoyant_rise)
-    assert sum(line.startswith("buoyant_rise res ") for line in lines) == 6
+    assert sum(line.startswith("buoyant_rise ") for line in lines) == 12
     assert not any("[FAIL]" in line for line in lines)
 
 

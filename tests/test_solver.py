@@ -88,11 +88,14 @@ def test_same_seed_same_result_different_seed_differs(batch3):
     assert np.abs(finals[0][0] - finals[0][2]).max() > 1e-3
 
 
-def test_particle_parallel_schedule_agrees_with_env_parallel():
+@pytest.mark.parametrize("coupling", ["shared", "two_phase"])
+def test_particle_parallel_schedule_agrees_with_env_parallel(coupling):
     layout, state = mixed_scene(11)
     results = []
     for schedule in ("env_parallel", "particle_parallel"):
-        s = MPMSolver(layout, SolverConfig(dt=5e-4, substeps=10, gravity=(0.0, -20.0), schedule=schedule), num_envs=2)
+        config = SolverConfig(dt=5e-4, substeps=10, gravity=(0.0, -20.0), schedule=schedule, rigid_coupling=coupling)
+        s = MPMSolver(layout, config, num_envs=2)
+        assert s.describe()["rigid_coupling"] == coupling
         s.reset([state, mixed_scene(12)[1]])
         run(s, 4, spoon_commands(2))
         results.append((s.particles(0)["x"], s.body_state()["position"], s.driver_state()["center"]))
@@ -157,6 +160,34 @@ def test_free_rigid_body_keeps_shape_momentum_and_spin():
     np.testing.assert_allclose(body["angular_velocity"][0, 0], [3.0], rtol=2e-2)
     np.testing.assert_allclose(body["position"][0, 0], np.array([0.4, 0.5]) + 0.1 * np.array([0.5, 0.2]), atol=2e-3)
     assert body["angle"][0, 0] == pytest.approx(0.3, abs=0.01)
+
+
+@pytest.mark.parametrize("coupling", ["shared", "two_phase"])
+def test_fluid_and_body_exchange_momentum_without_losing_any(coupling):
+    # no gravity, no walls reached: a ball shot into a fluid blob slows down and pushes the
+    # fluid; the total momentum of both is conserved (two_phase: the stress force split by
+    # volume between the phases sums to the same force)
+    sb = SceneBuilder(DOMAIN, FLUID, rng=np.random.default_rng(0))
+    sb.add_fluid_box((0.45, 0.3), (0.75, 0.7))
+    sb.add_body(geometry.sample_shape(geometry.Ball(0.05), (0.38, 0.5), 1 / 64, 2), density=0.5, velocity=(2.0, 0.3))
+    layout, state = sb.build()
+    s = MPMSolver(layout, SolverConfig(dt=5e-4, substeps=10, gravity=(0.0, 0.0), rigid_coupling=coupling), num_envs=1)
+    s.reset([state])
+    p0 = (state.mass[:, None] * state.v).astype(np.float64).sum(0)
+    for _ in range(6):  # 0.03 s: the ball enters the blob
+        s.step()
+    after = s.particles(0)
+    p1 = (after["mass"][:, None].astype(np.float64) * after["v"]).sum(0)
+    np.testing.assert_allclose(p1, p0, rtol=1e-3, atol=1e-5)
+    nb = layout.n_body_particles
+    body_p = (after["mass"][:nb, None] * after["v"][:nb]).sum(0)
+    assert body_p[0] < 0.9 * p0[0], "the fluid must brake the ball"
+    assert not s.unstable.any()
+
+
+def test_unknown_rigid_coupling_is_rejected():
+    with pytest.raises(ValueError, match="unknown rigid_coupling 'mixed'.*two_phase"):
+        SolverConfig(rigid_coupling="mixed")
 
 
 # --- drivers, walls, colliders, spouts -----------------------------------------------------

@@ -1,6 +1,7 @@
 # Light rigid balls rise from rest through still fluid, vs the ideal inviscid 2D cylinder, at two grid
-# resolutions (fsc_torchrl.sim.validation.buoyant_rise). Documents a known limit: a ball 1-3 cells in
-# radius drags fluid nodes with it and rises far slower than the ideal (near a tracer). ~20 s, one core.
+# resolutions and with both rigid-fluid couplings (fsc_torchrl.sim.validation.buoyant_rise). Documents a
+# known limit: with the shared coupling a ball 1-3 cells in radius drags fluid nodes with it and rises far
+# slower than the ideal (near a tracer); two_phase about twice as fast. ~40 s, one core.
 name: buoyant_rise
 resolutions: [64, 128]             # grid cells per tank side (1.28 and 2.56 cells per ball radius)
 density_ratios: [0.16, 0.56, 0.875]  # ball / fluid density (0.56: the scoop task's 1.8 / 3.2)
@@ -19,5 +20,6 @@ viscosity_pa_s: 0.0
 max_grid_speed_m_s: 10.0     # grid speed clamp, as in the tasks
 dt_at_res64_s: 4.0e-4        # substep at res 64; dt = dt_at_res64_s * 64 / res
 drag_coefficient: 1.0        # C_d of the terminal-speed estimate (order of magnitude only)
-resolution_ratio: 0.56       # density ratio whose rise must speed up on the finer grid
+resolution_ratio: 0.56       # density ratio whose rise must speed up on the finer grid (and with two_phase)
+couplings: [shared, two_phase]  # SolverConfig.rigid_coupling values to compare
 seed: 0

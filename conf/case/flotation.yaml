@@ -14,3 +14,4 @@ pool_width_size_3d: 6.0  # pool width (and depth along z) in box heights, 3D
 size_m: 0.04             # m, box height
 viscosity_pa_s: 1.0      # Pa s: damps heave and sloshing
 seed: 0
+rigid_coupling: shared   # shared | two_phase (SolverConfig.rigid_coupling)

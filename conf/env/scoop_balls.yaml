@@ -4,6 +4,7 @@ task: scoop
 quality: small            # small: 64^2 grid (CPU training, tests); paper: 128^2 as in the paper
 target_balls: false
 max_steps: 150            # control steps of 8 ms
+rigid_coupling: shared        # shared | two_phase: ball-fluid coupling (fsc_torchrl.sim.solver docstring)
 goal: [0.4, 0.8]          # target spoon centre x* (m)
 weights: [2.0, 0.25, 0.25]  # w1 position, w2 velocity, w3 angle
 min_balls_for_rest: 2     # gate I(#in >= 2) of the velocity and angle terms

@@ -5,6 +5,7 @@ quality: small
 target_balls: true
 n_bad: 6
 max_steps: 150
+rigid_coupling: shared        # shared | two_phase: ball-fluid coupling (fsc_torchrl.sim.solver docstring)
 goal: [0.4, 0.8]
 weights: [2.0, 0.25, 0.25]
 weight_good: 1.0          # w+

@@ -8,6 +8,7 @@ target_balls: true
 n_bad: 2                      # bad balls (of n_balls)
 n_balls: 5
 max_steps: 300                # control steps of 8 ms; the time limit is a truncation
+rigid_coupling: shared        # shared | two_phase: ball-fluid coupling (fsc_torchrl.sim.solver docstring)
 accel_scale: 30.0             # m/s^2 of wall acceleration per unit action (+x positive for both walls)
 max_speed: 1.5                # wall speed clamp (m/s)
 left_wall_limits: [0.06, 0.34]   # x range of the left wall (m); starts at the lower limit

@@ -79,41 +79,66 @@ class ScoopHeuristic:
 
 
 class ScoopTargetHeuristic(ScoopHeuristic):
-    """Scoop target balls: wait, then dip under one good ball and lift it out with its column.
+    """Scoop target balls: pick one good ball, dive beside it, slide under it and rise with it.
 
-    Plunging to the floor (the :class:`ScoopHeuristic`) lifts a cavity-wide column of fluid
-    with every ball in it, mostly bad ones here. Instead the spoon hovers at ``hover_height``
-    (m, its centre) for ``wait_steps`` steps while the tank settles and the balls rise, over the
-    good ball whose column is best: ``good_weight`` per good ball minus ``bad_weight`` per bad
-    ball within ``column_width`` cavity half-widths of it and above the depth the spoon will
-    reach, plus ``height_weight`` (1/m) times its height (balls near the surface are scooped
-    more surely). It then dives at ``dive_speed`` (m/s) until the cavity's bottom is ``dip`` (m)
-    below that ball (or near the floor), rises at ``rise_speed`` and holds at the goal, upright.
-    If no good ball is in the spoon at the goal before step ``retry_until``, it tries again.
+    The balls move almost like tracers of the fluid: a spoon coming down on a ball pushes it
+    down and away with the fluid under its bottom, and plunging to the floor (the
+    :class:`ScoopHeuristic`) lifts a cavity-wide column with every ball in it, mostly bad ones
+    here. So the spoon goes for one good ball from below, straight from the reset (the balls
+    hardly rise before the spoon is down, so waiting gains nothing):
+
+    1. *Dive*: pick the target, the good ball with the best score (``good_weight`` per good
+       ball minus ``bad_weight`` per bad ball within ``column_width`` cavity half-widths of it,
+       minus ``dist_weight`` (1/m) times the spoon's horizontal travel to it; balls the cavity
+       cannot reach, at the tank's side walls, are penalised by ``reach_weight`` (1/m) per metre
+       out of reach), and dive at up to ``dive_speed`` (m/s) to ``side_offset`` (m, signed:
+       negative is left; mirrored where there is no room) from the spoon position that centres
+       the cavity under the ball, moving sideways at up to ``move_speed`` (m/s), until the
+       cavity's rim is ``margin`` (m) below the ball (or the spoon is ``floor_gap`` above the
+       floor).
+    2. *Sweep*: slide sideways at up to ``sweep_speed`` (m/s) at that depth until the cavity is
+       centred under the ball; the ball is not in the way, so it is hardly pushed.
+    3. *Rise*: rise at up to ``rise_speed`` (m/s), still centring the cavity under the ball, and
+       lift it with the fluid in and over the cavity.
+    4. *Hold*: from the goal's height on, hold the spoon at the goal, upright. If no good ball is
+       in the spoon there before step ``retry_until``, pick a target again and dive again.
+
+    Positions are tracked with velocity targets ``pos_gain`` (1/s) times the position error,
+    clipped to the phase's speed; the accelerations that reach them in ``response_steps`` steps
+    are divided by the task's acceleration scales and clipped to [-1, 1].
     """
 
-    HOVER, DIVE, RISE, HOLD = range(4)
+    DIVE, SWEEP, RISE, HOLD = range(4)
 
-    def __init__(self, env: FluidSolidEnv, hover_height: float = 0.75, wait_steps: int = 60,
-                 dive_speed: float = 2.0, rise_speed: float = 2.0, dip: float = 0.08, column_width: float = 1.6,
-                 good_weight: float = 1.0, bad_weight: float = 2.0, height_weight: float = 3.0,
+    def __init__(self, env: FluidSolidEnv, side_offset: float = -0.1, margin: float = 0.04,
+                 dive_speed: float = 3.0, move_speed: float = 2.0, sweep_speed: float = 0.5, rise_speed: float = 0.5,
+                 pos_gain: float = 10.0, floor_gap: float = 0.03, column_width: float = 1.6, good_weight: float = 1.0,
+                 bad_weight: float = 2.0, dist_weight: float = 3.0, reach_weight: float = 20.0,
                  retry_until: int = 110, **gains):
-        super().__init__(env, **gains)
-        self.hover_height, self.wait_steps = hover_height, wait_steps
-        self.dive_speed, self.rise_speed, self.dip = dive_speed, rise_speed, dip
-        self.column_width, self.retry_until = column_width, retry_until
-        self.good_weight, self.bad_weight, self.height_weight = good_weight, bad_weight, height_weight
-        self.phase = np.full(env.num_envs, self.HOVER)
-        self._target_x_spoon = np.zeros(env.num_envs)  # spoon centre x the dive aims at (m)
+        super().__init__(env, floor_gap=floor_gap, **gains)
+        self.side_offset, self.margin = side_offset, margin
+        self.dive_speed, self.move_speed, self.sweep_speed, self.rise_speed = dive_speed, move_speed, sweep_speed, rise_speed
+        self.pos_gain, self.column_width, self.retry_until = pos_gain, column_width, retry_until
+        self.good_weight, self.bad_weight, self.dist_weight, self.reach_weight = good_weight, bad_weight, dist_weight, reach_weight
+        scene = self.task.scene
+        _, cavity_hi = scene.spoon.cavity
+        # spoon centre x range the driver's bounds allow (its handle's end on the left, its right wall on the right)
+        self.x_min = scene.domain.interior_lo[0]
+        self.x_max = scene.domain.interior_hi[0] - (cavity_hi[0] + scene.spoon.thickness)
+        self.phase = np.full(env.num_envs, self.DIVE)
+        self.target = np.zeros(env.num_envs, dtype=int)  # per env: index of the target ball
+        self._side = np.ones(env.num_envs)  # per env: +1/-1, the side of the aim the spoon dives at
+        self._pick = np.ones(env.num_envs, dtype=bool)  # per env: choose a target at the next step
 
-    def _target_ball(self, pos: np.ndarray, bad: np.ndarray) -> np.ndarray:
-        """``[B]`` index of the good ball with the best column (see the class docstring)."""
-        x, y = pos[..., 0], pos[..., 1]
-        column = np.abs(x[:, :, None] - x[:, None, :]) < self.column_width * self.half_width
-        lifted = y[:, None, :] > y[:, :, None] - self.dip  # [B, candidate, ball]: above its dive depth
-        near = column & lifted
-        score = (self.good_weight * (near & ~bad[:, None, :]).sum(-1) - self.bad_weight * (near & bad[:, None, :]).sum(-1)
-                 + self.height_weight * y)
+    def _target_ball(self, pos: np.ndarray, bad: np.ndarray, spoon_x: np.ndarray) -> np.ndarray:
+        """``[B]`` index of the good ball with the best score (see the class docstring);
+        ``spoon_x`` ``[B]``: the spoon centres' x (m)."""
+        x = pos[..., 0]
+        column = np.abs(x[:, :, None] - x[:, None, :]) < self.column_width * self.half_width  # [B, candidate, ball]
+        score = self.good_weight * (column & ~bad[:, None, :]).sum(-1) - self.bad_weight * (column & bad[:, None, :]).sum(-1)
+        aim = x - self.cavity_x  # spoon centre x that centres the cavity under each ball
+        out_of_reach = np.maximum(self.x_min - aim, 0.0) + np.maximum(aim - self.x_max, 0.0)
+        score = score - self.reach_weight * out_of_reach - self.dist_weight * np.abs(aim - spoon_x[:, None])
         return np.argmax(np.where(bad, -np.inf, score), axis=1)
 
     def actions(self) -> np.ndarray:
@@ -122,25 +147,38 @@ class ScoopTargetHeuristic(ScoopHeuristic):
         c, v = spoon["center"][:, 0], spoon["velocity"][:, 0]
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
         steps, bad, phase = np.asarray(self.env.steps).reshape(-1), self.task.bad_balls, self.phase
-        phase[steps == 0] = self.HOVER
-        k = self._target_ball(pos, bad)
-        ball = pos[np.arange(len(pos)), k]
-        bottom = c[:, 1] + self.bottom
-        phase[(phase == self.HOVER) & (steps >= self.wait_steps)] = self.DIVE
-        phase[(phase == self.DIVE) & ((bottom < ball[:, 1] - self.dip) | (bottom < self.floor + self.floor_gap))] = self.RISE
+        new = steps == 0  # a new episode starts over
+        phase[new] = self.DIVE
+        self._pick |= new
+        self.target = np.where(self._pick, self._target_ball(pos, bad, c[:, 0]), self.target)
+        ball = pos[np.arange(len(pos)), self.target]
+        aim = np.clip(ball[:, 0] - self.cavity_x, self.x_min, self.x_max)
+        side = np.full(len(c), 1.0 if self.side_offset >= 0 else -1.0)
+        offset = abs(self.side_offset)
+        side = np.where(aim + offset * side > self.x_max, -1.0, side)
+        side = np.where(aim + offset * side < self.x_min, 1.0, side)
+        self._side = np.where(self._pick, side, self._side)
+        self._pick[:] = False
+        start_x = np.clip(aim + offset * self._side, self.x_min, self.x_max)
+        # spoon centre height (= the cavity's rim) under the ball, no deeper than the floor allows
+        depth = np.maximum(ball[:, 1] - self.margin, self.floor + self.floor_gap - self.bottom)
+        phase[(phase == self.DIVE) & (c[:, 1] < depth + 0.01)] = self.SWEEP
+        phase[(phase == self.SWEEP) & (np.abs(c[:, 0] - aim) < 0.015)] = self.RISE
         goal = np.asarray(cfg.goal)
-        phase[(phase == self.RISE) & (c[:, 1] >= goal[1])] = self.HOLD
+        phase[(phase == self.RISE) & (c[:, 1] >= goal[1] - 0.01)] = self.HOLD
         no_good = ~(self.task.balls_in_spoon(solver) & ~bad).any(axis=1)
-        phase[(phase == self.HOLD) & no_good & (steps < self.retry_until)] = self.DIVE
-        aiming = phase <= self.DIVE
-        self._target_x_spoon = np.where(aiming, ball[:, 0] - self.cavity_x, self._target_x_spoon)
-        target_x = np.where(phase == self.HOLD, goal[0], self._target_x_spoon)
-        ax = self.kp * (target_x - c[:, 0]) - self.kd * v[:, 0]
-        hold_y = np.where(phase == self.HOVER, self.hover_height, goal[1])
-        vy = np.where(phase == self.DIVE, -self.dive_speed, self.rise_speed)
-        ay = np.where((phase == self.HOVER) | (phase == self.HOLD), self.kp * (hold_y - c[:, 1]) - self.kd * v[:, 1],
-                      (vy - v[:, 1]) / (self.response_steps * solver.config.control_dt))
-        return self._action(ax, ay, angle, omega)
+        retry = (phase == self.HOLD) & no_good & (steps < self.retry_until)
+        phase[retry] = self.DIVE
+        self._pick |= retry
+        dive, sweep, rise = phase == self.DIVE, phase == self.SWEEP, phase == self.RISE
+        target_x = np.select([dive, sweep, rise], [start_x, aim, aim], goal[0])
+        max_vx = np.select([dive, sweep, rise], [self.move_speed, self.sweep_speed, self.sweep_speed], self.move_speed)
+        target_y = np.select([dive, sweep, rise], [depth, depth, goal[1] + 0.05], goal[1])
+        max_vy = np.select([dive, rise], [self.dive_speed, self.rise_speed], 1.0)
+        vx = np.clip(self.pos_gain * (target_x - c[:, 0]), -max_vx, max_vx)
+        vy = np.clip(self.pos_gain * (target_y - c[:, 1]), -max_vy, max_vy)
+        response = self.response_steps * solver.config.control_dt
+        return self._action((vx - v[:, 0]) / response, (vy - v[:, 1]) / response, angle, omega)
 
 
 class SqueezeHeuristic:

@@ -49,6 +49,7 @@ class ScoopConfig:
     target_balls: bool = False  #: the scoop-target-balls variant
     n_bad: int = 6  #: bad balls of the target variant (of 8)
     max_steps: int = 150  #: episode length (steps of 8 ms)
+    rigid_coupling: str = "shared"  #: ball-fluid coupling, see fsc_torchrl.sim.SolverConfig
     goal: tuple = (0.4, 0.8)  #: target spoon centre x* (m)
     weights: tuple = (2.0, 0.25, 0.25)  #: w1 (position), w2 (velocity), w3 (angle)
     weight_good: float = 1.0  #: w+ (target variant)
@@ -107,7 +108,7 @@ class ScoopTask(FluidTask):
         return self.scene.build(rng)
 
     def solver_config(self) -> SolverConfig:
-        return self.scene.solver_config()
+        return self.scene.solver_config(rigid_coupling=self.config.rigid_coupling)
 
     def on_reset(self, solver, env_ids, rngs):
         if not self.config.target_balls:

@@ -115,6 +115,7 @@ class SqueezeConfig:
     n_balls: int = 5  #: balls in the tank
     n_bad: int = 2  #: bad balls of the target variant
     max_steps: int = 300  #: episode length (steps of 8 ms)
+    rigid_coupling: str = "shared"  #: ball-fluid coupling, see fsc_torchrl.sim.SolverConfig
     accel_scale: float = 30.0  #: m/s^2 of wall acceleration per unit action
     max_speed: float = 1.5  #: wall speed clamp (m/s)
     left_wall_limits: tuple = (0.06, 0.34)  #: x range of the left wall (m); it starts at lo
@@ -224,7 +225,7 @@ class SqueezeTask(FluidTask):
             + (self.n_balls if cfg.observe_in_net else 0)
 
     def solver_config(self) -> SolverConfig:
-        return self.base.solver_config()
+        return self.base.solver_config(rigid_coupling=self.config.rigid_coupling)
 
     # -- scene ----------------------------------------------------------------------------------
     def _spawn_segments(self) -> list:

@@ -14,6 +14,7 @@ from typing import Optional, Sequence
 
 BOUNDARY_TYPES = ("slip", "sticky", "open")
 SCHEDULES = ("auto", "env_parallel", "particle_parallel")
+RIGID_COUPLINGS = ("two_phase", "shared")
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -201,6 +202,11 @@ class SolverConfig:
         scatter, the fastest CPU schedule), ``"particle_parallel"`` (one launch per phase,
         atomic scatter over all envs' particles, for GPUs), or ``"auto"`` (the first on CPU,
         the second on GPU).
+    rigid_coupling:
+        How rigid bodies and fluid share the grid: ``"shared"`` (one velocity field for all,
+        plain MPM; the benchmark tasks are tuned for it) or ``"two_phase"`` (bodies carry their
+        own momentum, one shared pressure: bodies 1-3 cells in radius rise about twice as fast,
+        nearer to physics). See :mod:`fsc_torchrl.sim.solver`.
     """
 
     dt: float = 2.0e-4
@@ -209,6 +215,7 @@ class SolverConfig:
     max_grid_speed: Optional[float] = None
     instability_speed: float = 100.0
     schedule: str = "auto"
+    rigid_coupling: str = "shared"
 
     def __post_init__(self):
         _check_positive("SolverConfig.dt", self.dt)
@@ -219,6 +226,8 @@ class SolverConfig:
         _check_positive("SolverConfig.instability_speed", self.instability_speed)
         if self.schedule not in SCHEDULES:
             raise ValueError(f"unknown schedule {self.schedule!r}; valid: {SCHEDULES}")
+        if self.rigid_coupling not in RIGID_COUPLINGS:
+            raise ValueError(f"unknown rigid_coupling {self.rigid_coupling!r}; valid: {RIGID_COUPLINGS}")
         if self.gravity is not None:
             g = tuple(float(x) for x in self.gravity)
             if not all(math.isfinite(x) for x in g):

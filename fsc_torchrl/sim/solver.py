@@ -15,6 +15,25 @@ one particle or grid node is written once, as Taichi functions, and run by one o
 
 MLS-MPM (Hu et al. 2018) with quadratic B-splines and APIC transfer; substep order: drivers,
 walls and spouts move; clear grid; P2G; grid update (gravity, walls); G2P; rigid projection.
+
+Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupling``):
+
+``shared`` (default)
+    One velocity field for everything (plain MPM): a body moves with the average velocity of
+    the nodes its particles touch, fluid included, and its particles answer volume change with
+    the fluid's pressure (see rigid.py). A body only 1-3 cells in radius drags a halo of fluid
+    with it and rises 2-3x slower than physics says (``recipes/validate_physics.py
+    case=buoyant_rise``). The benchmark tasks' heuristics and results are tuned for it.
+``two_phase``
+    Bodies carry their own momentum on a second grid field; fluid (with elastic solids) and
+    bodies share one pressure. Every particle's stress goes into one force per node, which each
+    phase gets in proportion to its share of the node's volume (the two-fluid model's
+    ``-alpha_k grad p``), and the volume ratio ``J`` of fluid and rigid particles follows the
+    divergence of the volume-weighted mixture velocity, so fluid pushed into a body is
+    compressed and pushed back. The phases slip past each other (inviscid); drivers scatter
+    into both fields, so they push fluid and bodies alike. Small bodies rise about twice as fast
+    as with ``shared`` (nearer to the ideal); nothing stops fluid from overlapping a body
+    except that pressure (up to ~10 fluid particles inside a 2-cell ball while it rises).
 """
 
 
@@ -108,6 +127,15 @@ class MPMSolver:
         self.renderer = Renderer(layout, self.num_envs, self.p, self.walls)
         self.gv = ti.Vector.field(d, ti.f32, shape=(self.num_envs,) + self.res)
         self.gm = ti.field(ti.f32, shape=(self.num_envs,) + self.res)
+        self.two_phase = config.rigid_coupling == "two_phase" and layout.n_body_particles > 0
+        phase_shape = (self.num_envs,) + (self.res if self.two_phase else (1,) * d)
+        self.gv_b = ti.Vector.field(d, ti.f32, shape=phase_shape)  # body phase: momentum, then velocity
+        self.gm_b = ti.field(ti.f32, shape=phase_shape)
+        self.gvol_b = ti.field(ti.f32, shape=phase_shape)  # body volume; then its volume fraction
+        self.gf_b = ti.Vector.field(d, ti.f32, shape=phase_shape)  # rigid particles' stress impulse
+        # at nodes with body volume only (elsewhere the fluid phase has the node to itself):
+        self.gvol = ti.field(ti.f32, shape=phase_shape)  # fluid-phase volume (fluid, elastic)
+        self.gf = ti.Vector.field(d, ti.f32, shape=phase_shape)  # fluid-phase stress impulse
         self.unstable_flag = ti.field(ti.i32, shape=self.num_envs)
 
         fl = layout.fluid
@@ -155,62 +183,136 @@ class MPMSolver:
         return base, fx, w
 
     @ti.func
-    def _p2g(self, b, p, atomic: ti.template()):
-        x, v, m, c = self.p.x[b, p], self.p.v[b, p], self.p.mass[b, p], self.p.C[b, p]
-        mat = self.p.mat[b, p]
-        base, fx, w = self._weights(x)
-        affine = m * c
+    def _stress_impulse(self, b, p, mat, c):
+        """``-dt 4/dx^2 V tau``: the particle's stress as the APIC affine term it adds to P2G."""
+        tau = ti.Matrix.zero(ti.f32, self.dim, self.dim)
         if mat == int(Material.FLUID):
             tau = fluid_kirchhoff_stress(self.p.J[b, p], self.bulk_modulus, self.viscosity, c, self.dim)
-            affine += self.stress_factor * self.p.vol[b, p] * tau
         elif mat == int(Material.RIGID):
             # Rigid particles answer volume change with the fluid's pressure (see rigid.py):
             # without it fluid seeps into bodies, which then float too deep.
             j = self.p.J[b, p]
             tau = self.bulk_modulus * j * (j - 1.0) * ti.Matrix.identity(ti.f32, self.dim)
-            affine += self.stress_factor * self.p.vol[b, p] * tau
         if ti.static(self.has_elastic):
             if mat == int(Material.ELASTIC):
                 tau = fixed_corotated_kirchhoff_stress(self.p.F[b, p], self.mu, self.lam)
-                affine += self.stress_factor * self.p.vol[b, p] * tau
-        # momentum at node base+off is weight * (m v + affine (off - fx) dx) = weight * (q0 + a_dx off)
-        a_dx = affine * self.dx
-        q0 = m * v - a_dx @ fx
-        for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
-            weight = 1.0
-            for a in ti.static(range(self.dim)):
-                weight *= w[off[a]][a]
-            mom = weight * (q0 + a_dx @ off)
-            idx = base + off
-            if ti.static(atomic):
-                ti.atomic_add(self.gv[b, idx], mom)
-                ti.atomic_add(self.gm[b, idx], weight * m)
-            else:
-                self.gv[b, idx] = self.gv[b, idx] + mom
-                self.gm[b, idx] = self.gm[b, idx] + weight * m
+        return self.stress_factor * self.p.vol[b, p] * tau
+
+    @ti.func
+    def _scatter(self, field: ti.template(), b, idx, value, atomic: ti.template()):
+        if ti.static(atomic):
+            ti.atomic_add(field[b, idx], value)
+        else:
+            field[b, idx] = field[b, idx] + value
+
+    @ti.func
+    def _p2g(self, b, p, atomic: ti.template()):
+        x, v, m, c = self.p.x[b, p], self.p.v[b, p], self.p.mass[b, p], self.p.C[b, p]
+        mat = self.p.mat[b, p]
+        base, fx, w = self._weights(x)
+        stress = self._stress_impulse(b, p, mat, c)
+        # at node base+off a matrix A adds weight * A (off - fx) dx: weight * (A0 + A_dx off)
+        if ti.static(not self.two_phase):
+            a_dx = (m * c + stress) * self.dx
+            q0 = m * v - a_dx @ fx
+            for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
+                weight = 1.0
+                for a in ti.static(range(self.dim)):
+                    weight *= w[off[a]][a]
+                idx = base + off
+                self._scatter(self.gv, b, idx, weight * (q0 + a_dx @ off), atomic)
+                self._scatter(self.gm, b, idx, weight * m, atomic)
+        else:
+            # momentum per phase; at the bodies' nodes the stress impulse is also kept apart, for
+            # the grid update to share it by volume. Bodies scatter first (lower particle
+            # indices; the GPU schedule launches them first), so gvol_b is known here.
+            a_dx = m * c * self.dx
+            s_dx = stress * self.dx
+            q0 = m * v - a_dx @ fx
+            f0 = -s_dx @ fx
+            vol = self.p.vol[b, p] * self.p.J[b, p]
+            for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
+                weight = 1.0
+                for a in ti.static(range(self.dim)):
+                    weight *= w[off[a]][a]
+                idx = base + off
+                mom = weight * (q0 + a_dx @ off)
+                imp = weight * (f0 + s_dx @ off)
+                if mat == int(Material.RIGID):
+                    self._scatter(self.gv_b, b, idx, mom, atomic)
+                    self._scatter(self.gm_b, b, idx, weight * m, atomic)
+                    self._scatter(self.gvol_b, b, idx, weight * vol, atomic)
+                    self._scatter(self.gf_b, b, idx, imp, atomic)
+                else:
+                    self._scatter(self.gm, b, idx, weight * m, atomic)
+                    if mat == int(Material.DRIVER):  # kinematic: pushes bodies as well as fluid
+                        self._scatter(self.gv, b, idx, mom, atomic)
+                        self._scatter(self.gv_b, b, idx, mom, atomic)
+                        self._scatter(self.gm_b, b, idx, weight * m, atomic)
+                    else:
+                        self._scatter(self.gv, b, idx, mom + imp, atomic)
+                        if self.gvol_b[b, idx] > 0.0:
+                            self._scatter(self.gvol, b, idx, weight * vol, atomic)
+                            self._scatter(self.gf, b, idx, imp, atomic)
+
+    @ti.func
+    def _boundary(self, b, node, v):
+        """Domain faces, moving walls and the optional speed clamp on a node velocity."""
+        for a in ti.static(range(self.dim)):
+            lo_face = ti.static(self.faces[2 * a])
+            hi_face = ti.static(self.faces[2 * a + 1])
+            if node[a] <= self.bound:
+                if ti.static(lo_face == SLIP):
+                    v[a] = ti.max(v[a], 0.0)
+                elif ti.static(lo_face == STICKY):
+                    v = ti.Vector.zero(ti.f32, self.dim)
+            if node[a] >= self.res[a] - self.bound:
+                if ti.static(hi_face == SLIP):
+                    v[a] = ti.min(v[a], 0.0)
+                elif ti.static(hi_face == STICKY):
+                    v = ti.Vector.zero(ti.f32, self.dim)
+        self.walls.constrain(b, ti.cast(node, ti.f32) * self.dx, v)
+        if ti.static(self.clamp_grid):
+            v = ti.math.clamp(v, -self.max_grid_speed, self.max_grid_speed)
+        return v
+
+    @ti.func
+    def _clear_node(self, b, node):
+        self.gv[b, node] = ti.Vector.zero(ti.f32, self.dim)
+        self.gm[b, node] = 0.0
+        if ti.static(self.two_phase):
+            self.gv_b[b, node] = ti.Vector.zero(ti.f32, self.dim)
+            self.gf[b, node] = ti.Vector.zero(ti.f32, self.dim)
+            self.gf_b[b, node] = ti.Vector.zero(ti.f32, self.dim)
+            self.gm_b[b, node] = 0.0
+            self.gvol_b[b, node] = 0.0
+            self.gvol[b, node] = 0.0
 
     @ti.func
     def _grid_node(self, b, node):
+        g = self.dt * ti.Vector(self.gravity)
         m = self.gm[b, node]
         v = ti.Vector.zero(ti.f32, self.dim)
-        if m > 0.0:
-            v = self.gv[b, node] / m + self.dt * ti.Vector(self.gravity)
-            for a in ti.static(range(self.dim)):
-                lo_face = ti.static(self.faces[2 * a])
-                hi_face = ti.static(self.faces[2 * a + 1])
-                if node[a] <= self.bound:
-                    if ti.static(lo_face == SLIP):
-                        v[a] = ti.max(v[a], 0.0)
-                    elif ti.static(lo_face == STICKY):
-                        v = ti.Vector.zero(ti.f32, self.dim)
-                if node[a] >= self.res[a] - self.bound:
-                    if ti.static(hi_face == SLIP):
-                        v[a] = ti.min(v[a], 0.0)
-                    elif ti.static(hi_face == STICKY):
-                        v = ti.Vector.zero(ti.f32, self.dim)
-            self.walls.constrain(b, ti.cast(node, ti.f32) * self.dx, v)
-            if ti.static(self.clamp_grid):
-                v = ti.math.clamp(v, -self.max_grid_speed, self.max_grid_speed)
+        if ti.static(not self.two_phase):
+            if m > 0.0:
+                v = self._boundary(b, node, self.gv[b, node] / m + g)
+        else:
+            vol, vol_b = self.gvol[b, node], self.gvol_b[b, node]
+            phi = 0.0  # the body phase's share of the node's volume and of its stress force
+            if vol_b > 0.0:
+                phi = vol_b / (vol + vol_b)
+            # gv holds the fluid phase's own stress impulse f_f (kept in gf too where phi > 0);
+            # the node's force f_f + f_b goes (1 - phi) to the fluid, phi to the bodies
+            f_f, f_b = self.gf[b, node], self.gf_b[b, node]
+            if m > 0.0:
+                v = self._boundary(b, node, (self.gv[b, node] - phi * f_f + (1.0 - phi) * f_b) / m + g)
+            f = f_f + f_b
+            m_b = self.gm_b[b, node]
+            u = ti.Vector.zero(ti.f32, self.dim)
+            if m_b > 0.0:
+                u = self._boundary(b, node, (self.gv_b[b, node] + phi * f) / m_b + g)
+            self.gv_b[b, node] = u
+            self.gvol_b[b, node] = phi
         self.gv[b, node] = v
 
     @ti.func
@@ -220,17 +322,32 @@ class MPMSolver:
         base, fx, w = self._weights(x)
         v = ti.Vector.zero(ti.f32, self.dim)
         s1 = ti.Matrix.zero(ti.f32, self.dim, self.dim)
+        v_mix = ti.Vector.zero(ti.f32, self.dim)  # two-phase: the volume-weighted mixture velocity
+        s1_mix = ti.Matrix.zero(ti.f32, self.dim, self.dim)
         for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
             weight = 1.0
             for a in ti.static(range(self.dim)):
                 weight *= w[off[a]][a]
             g = self.gv[b, base + off]
+            if ti.static(self.two_phase):
+                phi = self.gvol_b[b, base + off]
+                g_mix = g
+                if phi > 0.0:  # a body's node (rigid particles' nodes all are)
+                    g_b = self.gv_b[b, base + off]
+                    g_mix = g + phi * (g_b - g)
+                    if mat == int(Material.RIGID):
+                        g = g_b
+                v_mix += weight * g_mix
+                s1_mix += weight * g_mix.outer_product(ti.cast(off, ti.f32))
             v += weight * g
             s1 += weight * g.outer_product(ti.cast(off, ti.f32))
         c = 4.0 * self.inv_dx * (s1 - v.outer_product(fx))
+        divergence = c.trace()
+        if ti.static(self.two_phase):
+            divergence = 4.0 * self.inv_dx * (s1_mix.trace() - v_mix.dot(fx))
         x += self.dt * v
         if mat == int(Material.FLUID) or mat == int(Material.RIGID):
-            j = self.p.J[b, p] * (1.0 + self.dt * c.trace())
+            j = self.p.J[b, p] * (1.0 + self.dt * divergence)
             if ti.static(not self.tension):
                 j = ti.min(j, 1.0)
             self.p.J[b, p] = ti.max(j, J_MIN)
@@ -289,8 +406,7 @@ class MPMSolver:
         self.drivers.place_all(b)
         self.spouts.emit(b, s)
         for node in ti.grouped(ti.ndrange(*self.res)):
-            self.gv[b, node] = ti.Vector.zero(ti.f32, self.dim)
-            self.gm[b, node] = 0.0
+            self._clear_node(b, node)
         for p in range(self.capacity):
             if self.p.active[b, p]:
                 self._p2g(b, p, False)
@@ -337,12 +453,12 @@ class MPMSolver:
     @ti.kernel
     def _pp_clear(self):
         for I in ti.grouped(self.gm):
-            self.gv[I] = ti.Vector.zero(ti.f32, self.dim)
-            self.gm[I] = 0.0
+            self._clear_node(I[0], ti.Vector([I[a + 1] for a in ti.static(range(self.dim))]))
 
     @ti.kernel
-    def _pp_p2g(self):
-        for b, p in ti.ndrange(self.num_envs, self.capacity):
+    def _pp_p2g(self, start: ti.i32, stop: ti.i32):
+        for b, i in ti.ndrange(self.num_envs, stop - start):
+            p = start + i
             if self.unstable_flag[b] == 0 and self.p.active[b, p]:
                 self._p2g(b, p, True)
 
@@ -377,7 +493,11 @@ class MPMSolver:
             if self.drivers.n:
                 self._pp_place_drivers()
             self._pp_clear()
-            self._pp_p2g()
+            if self.two_phase:  # bodies first: the others read their volume on the grid
+                self._pp_p2g(0, self.n_body_particles)
+                self._pp_p2g(self.n_body_particles, self.capacity)
+            else:
+                self._pp_p2g(0, self.capacity)
             self._pp_grid()
             self._pp_g2p()
             if self.bodies.n:
@@ -523,5 +643,6 @@ class MPMSolver:
         return {
             "dim": self.dim, "grid": list(self.res), "dx": self.dx, "dt": self.dt, "substeps": self.substeps,
             "num_envs": self.num_envs, "capacity": self.capacity, "bodies": len(self.layout.bodies),
-            "drivers": len(self.layout.drivers), "schedule": self.schedule, "arch": self.arch, "threads": self.threads,
+            "drivers": len(self.layout.drivers), "schedule": self.schedule,
+            "rigid_coupling": "two_phase" if self.two_phase else "shared", "arch": self.arch, "threads": self.threads,
         }

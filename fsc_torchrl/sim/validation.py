@@ -24,18 +24,20 @@ Cases (:data:`CASES`):
 ``rigidity`` (2D and 3D, see ``dims``)
     A shape-matched body spun up and dropped into a pool tumbles; every pairwise distance of
     its particles must keep its initial value (max relative error < 1e-3).
-``buoyant_rise`` (2D, several grid resolutions)
+``buoyant_rise`` (2D, several grid resolutions, both rigid-fluid couplings)
     Light rigid balls (density ratio 0.16-0.875) rise from rest through still fluid; their
     rise speed and initial acceleration against the ideal inviscid cylinder (added mass 1,
-    drag-limited terminal speed with C_d = 1). Documents a known limit: a ball 1-3 cells in
-    radius drags fluid nodes along and rises far slower than that; the checks are invariants
-    (lighter rises faster, every light ball rises, the finer grid rises faster).
+    drag-limited terminal speed with C_d = 1). Documents a known limit: with the ``shared``
+    coupling a ball 1-3 cells in radius drags fluid nodes along and rises far slower than that,
+    ``two_phase`` about twice as fast; the checks are invariants (lighter rises faster, every
+    light ball rises, the finer grid rises faster, two_phase rises faster than shared).
 
 Every function takes resolution / duration arguments so that tests can run it small.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from typing import Callable, Dict, Optional, Sequence
@@ -503,7 +505,7 @@ def flotation_single_dim(dim: int = 2, density_ratios: Sequence[float] = (0.3, 0
                          density_kg_m3: float = WATER_DENSITY, sound_speed_m_s: float = 30.0,
                          viscosity_pa_s: float = 1.0, gravity_m_s2: float = GRAVITY,
                          record_interval_s: float = 0.01, settle_fraction: float = 0.3, cfl: float = DEFAULT_CFL,
-                         seed: int = 0) -> dict:
+                         rigid_coupling: str = "shared", seed: int = 0) -> dict:
     """Flat boxes of density ``ratio * rho`` settle in a pool; one env per ratio, simulated
     together.
 
@@ -548,7 +550,8 @@ def flotation_single_dim(dim: int = 2, density_ratios: Sequence[float] = (0.3, 0
     flow_speed = math.sqrt(2 * g * size_m)
     dt, substeps = time_step(record_interval_s, dx, fluid.sound_speed, flow_speed, cfl)
     gravity = (0.0, -g) + ((0.0,) if dim == 3 else ())
-    solver = MPMSolver(layout, SolverConfig(dt=dt, substeps=substeps, gravity=gravity), num_envs=len(ratios))
+    solver = MPMSolver(layout, SolverConfig(dt=dt, substeps=substeps, gravity=gravity, rigid_coupling=rigid_coupling),
+                       num_envs=len(ratios))
     solver.reset(states)
     corners = np.array(np.meshgrid(*[[-1.0, 1.0]] * dim, indexing="ij")).reshape(dim, -1).T * half
     horiz = [0] if dim == 2 else [0, 2]
@@ -639,8 +642,9 @@ def flotation(dims: Sequence[int] = (2, 3), density_ratios: Sequence[float] = (0
               cells_per_size: int = 8, duration_s: float = 2.5, sound_speed_m_s: float = 30.0,
               cells_per_size_3d: int = 4, duration_3d_s: float = 2.0, sound_speed_3d_m_s: float = 20.0,
               pool_width_size: float = 8.0, pool_width_size_3d: float = 6.0, size_m: float = 0.04,
-              viscosity_pa_s: float = 1.0, seed: int = 0) -> dict:
-    """Flotation in every dimension of ``dims`` (see :func:`flotation_single_dim`); the 3D run
+              viscosity_pa_s: float = 1.0, rigid_coupling: str = "shared", seed: int = 0) -> dict:
+    """Flotation in every dimension of ``dims`` (see :func:`flotation_single_dim`), with the
+    rigid-fluid coupling ``rigid_coupling`` (``SolverConfig.rigid_coupling``); the 3D run
     uses the ``*_3d`` settings (a smaller pool and grid: 3D costs ~ cells^4). The result lists one
     entry per (dim, ratio) in ``cases`` with ``density_ratio``, ``size`` (m) and ``draft`` (m),
     and the same values as parallel lists at the top level."""
@@ -654,7 +658,7 @@ def flotation(dims: Sequence[int] = (2, 3), density_ratios: Sequence[float] = (0
             duration_s=duration_3d_s if three else duration_s,
             sound_speed_m_s=sound_speed_3d_m_s if three else sound_speed_m_s,
             pool_width_size=pool_width_size_3d if three else pool_width_size,
-            size_m=size_m, viscosity_pa_s=viscosity_pa_s, seed=seed))
+            size_m=size_m, viscosity_pa_s=viscosity_pa_s, rigid_coupling=rigid_coupling, seed=seed))
     cases = [c for r in runs for c in r["cases"]]
     checks = {k: v for r in runs for k, v in r["checks"].items()}
     result = {
@@ -664,7 +668,7 @@ def flotation(dims: Sequence[int] = (2, 3), density_ratios: Sequence[float] = (0
                    "cells_per_size_3d": cells_per_size_3d, "duration_3d_s": duration_3d_s,
                    "sound_speed_3d_m_s": sound_speed_3d_m_s, "pool_width_size": pool_width_size,
                    "pool_width_size_3d": pool_width_size_3d, "size_m": size_m, "viscosity_pa_s": viscosity_pa_s,
-                   "seed": seed},
+                   "rigid_coupling": rigid_coupling, "seed": seed},
         "runs": [{k: v for k, v in r.items() if k not in ("cases", "checks")} for r in runs],
         "cases": cases,
         "dim": [c["dim"] for c in cases], "density_ratio": [c["density_ratio"] for c in cases],
@@ -833,9 +837,11 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
                  record_interval_s: float = 0.008, rise_window_s: float = 0.2, accel_window_s: float = 0.04,
                  tank_m: float = 1.0, surface_height_m: float = 0.5, viscosity_pa_s: float = 0.0,
                  max_grid_speed_m_s: float = 10.0, dt_at_res64_s: float = 4.0e-4, drag_coefficient: float = 1.0,
-                 resolution_ratio: float = 0.56, seed: int = 0) -> dict:
+                 resolution_ratio: float = 0.56, couplings: Sequence[str] = ("shared", "two_phase"),
+                 seed: int = 0) -> dict:
     """A light rigid ball rises from rest through still fluid, against the ideal inviscid estimate,
-    for each grid resolution in ``resolutions`` (2D).
+    for each rigid-fluid coupling in ``couplings`` (``SolverConfig.rigid_coupling``) and grid
+    resolution in ``resolutions`` (2D).
 
     The scene is the scoop task's: a ``tank_m`` square tank (slip walls, :data:`BOUNDARY_CELLS`
     walls) of ``resolutions[i]`` cells per side, fluid of ``fluid_density_kg_m3`` (kg/m^2),
@@ -868,12 +874,14 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
     ``v_t = sqrt(pi r g (rho_f - rho_b) / (C_d rho_f))`` with ``C_d = drag_coefficient = 1``, an
     order-of-magnitude reference, not an exact law (``speed_over_terminal``, ``accel_over_ideal``).
 
-    This documents a known fidelity limit of the single-velocity-field coupling: a ball only 1-3
-    cells in radius drags a halo of fluid nodes with it and rises far slower than physics says
-    (almost like a tracer); the rise speeds up as the grid gets finer. The checks are invariants
-    that hold on the current simulator, not the fidelity target: lighter balls rise faster at
-    every resolution, every ball lighter than the fluid rises, every env stays finite, and the
-    finest grid gives a faster rise than the coarsest for the ratio nearest ``resolution_ratio``.
+    This documents a fidelity limit of the single-velocity-field (``shared``) coupling: a ball only
+    1-3 cells in radius drags a halo of fluid nodes with it and rises far slower than physics
+    says (almost like a tracer); the rise speeds up as the grid gets finer. ``two_phase`` gives
+    the ball its own momentum and rises about twice as fast. The checks are invariants, not the
+    fidelity target, per coupling: lighter balls rise faster at every resolution, every ball
+    lighter than the fluid rises, every env stays finite; with ``shared``, the finest grid gives
+    a faster rise than the coarsest for the ratio nearest ``resolution_ratio``; and
+    ``two_phase`` rises faster than ``shared`` at every resolution for that ratio.
     """
     t_start = time.time()
     g, rho, r_b = float(gravity_m_s2), float(fluid_density_kg_m3), float(radius_m)
@@ -886,7 +894,8 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
     centre = np.array([0.5 * tank_m, surface_height_m - depth_m])
     top = surface_height_m - r_b  # the centre height at which the ball's top meets the initial surface
     runs, cases, checks = [], [], {}
-    for res in [int(n) for n in resolutions]:
+    for coupling, res in itertools.product(couplings, [int(n) for n in resolutions]):
+        tag = f"{coupling}_res{res}"
         dx = tank_m / res
         domain = Domain((tank_m, tank_m), dx=dx, boundary="slip", boundary_cells=BOUNDARY_CELLS)
         lo = np.array(domain.interior_lo)
@@ -896,7 +905,8 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
                                                      displaced_volume=True)
         substeps = max(1, int(round(record_interval_s * res / (64 * dt_at_res64_s))))
         dt = record_interval_s / substeps
-        config = SolverConfig(dt=dt, substeps=substeps, gravity=(0.0, -g), max_grid_speed=max_grid_speed_m_s)
+        config = SolverConfig(dt=dt, substeps=substeps, gravity=(0.0, -g), max_grid_speed=max_grid_speed_m_s,
+                              rigid_coupling=coupling)
         solver = MPMSolver(layout, config, num_envs=len(ratios))
         solver.reset(states)
         y = np.full((n_steps + 1, len(ratios)), np.nan)  # ball centre heights (m)
@@ -929,7 +939,7 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
             accel = float(2.0 * np.polyfit(t[:n_fit], rk[:n_fit], 2)[0]) if fit else float("nan")
             a0, v_t, _ = ideal_rise(0.0, ratio, r_b, g, drag_coefficient)
             run_cases.append({
-                "resolution": res, "density_ratio": ratio, "dx_m": dx, "cells_per_radius": r_b / dx,
+                "coupling": coupling, "resolution": res, "density_ratio": ratio, "dx_m": dx, "cells_per_radius": r_b / dx,
                 "ball_area_m2": float(states[k].volume[:layout.n_body_particles].astype(np.float64).sum()),
                 "rise_m": float(rk[i_end]), "rise_absolute_m": float(yk[i_end] - yk[0]),
                 "rise_end_s": float(t[i_end]), "reached_surface": bool(len(at_top)),
@@ -940,29 +950,38 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
                 "rise_series_m": rk.tolist(),
             })
         cases += run_cases
-        runs.append({"resolution": res, "dx_m": dx, "dt_s": dt, "substeps_per_record": substeps,
+        runs.append({"coupling": coupling, "resolution": res, "dx_m": dx, "dt_s": dt, "substeps_per_record": substeps,
                      "grid": list(domain.res), "n_particles": int(layout.capacity),
                      "n_body_particles": int(layout.n_body_particles), "cells_per_radius": r_b / dx,
                      "max_particle_speed": vmax, "sound_speed_m_s": fluid.sound_speed})
         by_ratio = sorted(run_cases, key=lambda c: c["density_ratio"])
         gaps = [a["mean_rise_speed_m_s"] - b["mean_rise_speed_m_s"] for a, b in zip(by_ratio, by_ratio[1:])]
-        checks[f"lighter_rises_faster_res{res}"] = _check(
+        checks[f"lighter_rises_faster_{tag}"] = _check(
             min(gaps) if gaps else 0.0, 0.0, all(d > 0 for d in gaps),
             "min over neighbouring density ratios of the lighter ball's mean rise speed minus the heavier's (m/s)")
         light = [c["rise_m"] for c in run_cases if c["density_ratio"] < 1.0]
         if light:
-            checks[f"light_balls_rise_res{res}"] = _check(min(light), 0.0, min(light) > 0,
+            checks[f"light_balls_rise_{tag}"] = _check(min(light), 0.0, min(light) > 0,
                                                           "smallest rise (m) of the balls lighter than the fluid")
-        checks[f"stable_res{res}"] = _check(bool(unstable.any()), False, not unstable.any(),
+        checks[f"stable_{tag}"] = _check(bool(unstable.any()), False, not unstable.any(),
                                             "every env stayed finite")
     light = [r for r in ratios if r < 1.0]
-    if len(set(int(n) for n in resolutions)) > 1 and light:
-        ref = min(light, key=lambda r: abs(r - resolution_ratio))
-        lo_res, hi_res = min(int(n) for n in resolutions), max(int(n) for n in resolutions)
-        speed = {c["resolution"]: c["mean_rise_speed_m_s"] for c in cases if c["density_ratio"] == ref}
-        checks["finer_grid_rises_faster"] = _check(
-            speed[hi_res] / speed[lo_res] if speed[lo_res] else float("inf"), 1.0, speed[hi_res] > speed[lo_res],
-            f"mean rise speed at res {hi_res} / at res {lo_res}, density ratio {ref:g}")
+    ref = min(light, key=lambda r: abs(r - resolution_ratio)) if light else None
+    speed = {(c["coupling"], c["resolution"]): c["mean_rise_speed_m_s"] for c in cases if c["density_ratio"] == ref}
+    lo_res, hi_res = min(int(n) for n in resolutions), max(int(n) for n in resolutions)
+    if ref is not None and hi_res > lo_res and "shared" in couplings:
+        # shared only: its halo error shrinks with the grid; two_phase is not monotonic below
+        # ~1.3 cells per radius (measured: ratio 0.56 rises faster at res 48 than at 64)
+        hi, lo_ = speed["shared", hi_res], speed["shared", lo_res]
+        checks["finer_grid_rises_faster_shared"] = _check(
+            hi / lo_ if lo_ else float("inf"), 1.0, hi > lo_,
+            f"shared: mean rise speed at res {hi_res} / at res {lo_res}, density ratio {ref:g}")
+    if ref is not None and {"shared", "two_phase"} <= set(couplings):
+        for res in [int(n) for n in resolutions]:
+            two, one = speed["two_phase", res], speed["shared", res]
+            checks[f"two_phase_rises_faster_res{res}"] = _check(
+                two / one if one else float("inf"), 1.0, two > one,
+                f"mean rise speed two_phase / shared at res {res}, density ratio {ref:g}")
     result = {
         "case": "buoyant_rise", "dim": 2,
         "params": {"resolutions": [int(n) for n in resolutions], "density_ratios": ratios, "radius_m": r_b,
@@ -972,7 +991,8 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
                    "accel_window_s": accel_window_s, "tank_m": tank_m, "surface_height_m": surface_height_m,
                    "viscosity_pa_s": viscosity_pa_s, "max_grid_speed_m_s": max_grid_speed_m_s,
                    "dt_at_res64_s": dt_at_res64_s, "drag_coefficient": drag_coefficient,
-                   "resolution_ratio": resolution_ratio, "seed": seed, "boundary": "slip"},
+                   "resolution_ratio": resolution_ratio, "couplings": list(couplings), "seed": seed,
+                   "boundary": "slip"},
         "t": t.tolist(), "runs": runs, "cases": cases, "checks": checks,
         "units": {"t": "s", "y_m": "m (ball centre height, domain coordinates)", "rise_m": "m",
                   "mean_rise_speed_m_s": "m/s", "initial_acceleration_m_s2": "m/s^2", "cells_per_radius": "1"},
@@ -1060,7 +1080,7 @@ def summary_lines(name: str, result: dict) -> list:
         for c in result["cases"]:
             sv = "n/a" if c["speed_over_terminal"] is None else f"{c['speed_over_terminal']:.2f}"
             av = "n/a" if c["accel_over_ideal"] is None else f"{c['accel_over_ideal']:.2f}"
-            lines.append(f"buoyant_rise res {c['resolution']} ratio {c['density_ratio']:g}: "
+            lines.append(f"buoyant_rise {c['coupling']} res {c['resolution']} ratio {c['density_ratio']:g}: "
                          f"{c['cells_per_radius']:.2f} cells/radius, rise {c['rise_m'] * 1e3:+.0f} mm by "
                          f"{c['rise_end_s']:.2f} s; mean rise speed {c['mean_rise_speed_m_s']:+.3f} m/s = {sv} v_t "
                          f"({c['terminal_speed_m_s']:+.2f} m/s); initial accel {c['initial_acceleration_m_s2']:+.1f}"
@@ -1189,33 +1209,39 @@ def plot_case(name: str, result: dict, path) -> None:
         ax2.set_xlabel("t (s)"); ax2.set_ylabel("rotation (rad)"); ax2.legend(fontsize=7); ax2.grid(alpha=0.3)
         fig.suptitle("Rigidity of a shape-matched cross tumbling in fluid", fontsize=10)
     elif name == "buoyant_rise":
-        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 6.5))
         par, t = result["params"], np.asarray(result["t"])
-        resolutions = sorted({c["resolution"] for c in result["cases"]})
+        runs = sorted({(c["coupling"], c["resolution"]) for c in result["cases"]})
         styles = ["-", "--", "-.", ":"]
+        markers = {"shared": "o", "two_phase": "^"}
         for j, ratio in enumerate(par["density_ratios"]):
             col = f"C{j}"
-            cs = sorted((c for c in result["cases"] if c["density_ratio"] == ratio), key=lambda c: c["resolution"])
+            cs = sorted((c for c in result["cases"] if c["density_ratio"] == ratio),
+                        key=lambda c: (c["coupling"], c["resolution"]))
             for c in cs:
-                ax1.plot(t, c["rise_series_m"], styles[resolutions.index(c["resolution"]) % 4], color=col, lw=1,
-                         label=f"ratio {ratio:g}, res {c['resolution']} ({c['cells_per_radius']:.1f} cells/r)")
+                ax1.plot(t, c["rise_series_m"], styles[runs.index((c["coupling"], c["resolution"])) % 4], color=col,
+                         lw=1, label=f"ratio {ratio:g}, {c['coupling']}, res {c['resolution']} "
+                                     f"({c['cells_per_radius']:.1f} cells/r)")
             ideal = ideal_rise(t, ratio, par["radius_m"], par["gravity_m_s2"], par["drag_coefficient"])[2]
             floor = par["surface_height_m"] - par["depth_m"] - par["radius_m"]  # about; the wall is 3 cells thick
             ax1.plot(t, np.clip(ideal, -floor, par["depth_m"] - par["radius_m"]), color=col, lw=2.5, alpha=0.3,
                      label=f"ratio {ratio:g}, ideal (C_d = {par['drag_coefficient']:g})")
-            light = [c for c in cs if c["speed_over_terminal"] is not None]
-            ax2.plot([c["cells_per_radius"] for c in light], [c["speed_over_terminal"] for c in light], "o-",
-                     color=col, label=f"ratio {ratio:g}: mean speed / v_t")
-            ax2.plot([c["cells_per_radius"] for c in light], [c["accel_over_ideal"] for c in light], "s--",
-                     color=col, mfc="none", label=f"ratio {ratio:g}: initial accel / a0")
+            for coupling in sorted({c["coupling"] for c in cs}):
+                light = [c for c in cs if c["speed_over_terminal"] is not None and c["coupling"] == coupling]
+                mk = markers.get(coupling, "s")
+                ax2.plot([c["cells_per_radius"] for c in light], [c["speed_over_terminal"] for c in light], mk + "-",
+                         color=col, label=f"ratio {ratio:g}, {coupling}: mean speed / v_t")
+                ax2.plot([c["cells_per_radius"] for c in light], [c["accel_over_ideal"] for c in light], mk + ":",
+                         color=col, mfc="none", label=f"ratio {ratio:g}, {coupling}: initial accel / a0")
         ax1.axhline(par["depth_m"] - par["radius_m"], color="gray", lw=0.6)
-        ax1.set_ylim(top=1.6 * (par["depth_m"] - par["radius_m"]))
+        ax1.set_ylim(top=1.15 * (par["depth_m"] - par["radius_m"]))
         ax1.set_xlabel("t (s)"); ax1.set_ylabel("rise relative to the far-field fluid (m)")
-        ax1.legend(fontsize=6, ncol=2, loc="upper left"); ax1.grid(alpha=0.3)
+        ax1.legend(fontsize=6, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13)); ax1.grid(alpha=0.3)
         ax1.set_title("ball centre rise (grey line: top of the ball at the initial surface)", fontsize=9)
         ax2.axhline(1.0, color="k", lw=0.8, ls=":")
         ax2.set_xlabel("grid cells per ball radius"); ax2.set_ylabel("simulated / ideal")
-        ax2.legend(fontsize=6); ax2.grid(alpha=0.3); ax2.set_title("fidelity vs resolution", fontsize=9)
+        ax2.legend(fontsize=6, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13)); ax2.grid(alpha=0.3)
+        ax2.set_title("fidelity vs resolution", fontsize=9)
         fig.suptitle(f"Buoyant rise of a rigid ball (r = {par['radius_m']} m, 2D, inviscid, "
                      f"g = {par['gravity_m_s2']:g} m/s^2)", fontsize=10)
     else:
