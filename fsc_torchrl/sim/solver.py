@@ -22,8 +22,9 @@ Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupli
     One velocity field for everything (plain MPM): a body moves with the average velocity of
     the nodes its particles touch, fluid included, and its particles answer volume change with
     the fluid's pressure (see rigid.py). A body only 1-3 cells in radius drags a halo of fluid
-    with it and rises 2-3x slower than physics says (``recipes/validate_physics.py
-    case=buoyant_rise``). The benchmark tasks' heuristics and results are tuned for it.
+    with it and rises far slower than physics says (a scoop ball, 1.3 cells in radius: 0.15 of
+    a drag-limited ideal speed; ``recipes/validate_physics.py case=buoyant_rise``). The
+    benchmark tasks' heuristics and results are tuned for it.
 ``two_phase``
     Bodies carry their own momentum on a second grid field; fluid (with elastic solids) and
     bodies share one pressure. Every particle's stress goes into one force per node, which each
@@ -31,9 +32,10 @@ Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupli
     ``-alpha_k grad p``), and the volume ratio ``J`` of fluid and rigid particles follows the
     divergence of the volume-weighted mixture velocity, so fluid pushed into a body is
     compressed and pushed back. The phases slip past each other (inviscid); drivers scatter
-    into both fields, so they push fluid and bodies alike. Small bodies rise about twice as fast
-    as with ``shared`` (nearer to the ideal); nothing stops fluid from overlapping a body
-    except that pressure (up to ~10 fluid particles inside a 2-cell ball while it rises).
+    into both fields, so they push fluid and bodies alike. Small bodies rise 1.5-2.3x as fast
+    as with ``shared`` (nearer to the ideal) at ~1.5x the cost per step; nothing stops fluid
+    from overlapping a body except that pressure (up to ~10 fluid particles inside a rising
+    ball of 1.3 cells radius).
 """
 
 
