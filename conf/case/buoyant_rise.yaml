@@ -1,7 +1,7 @@
 # Light rigid balls rise from rest through still fluid, vs the ideal inviscid 2D cylinder, at two grid
 # resolutions and with both rigid-fluid couplings (fsc_torchrl.sim.validation.buoyant_rise). Documents a
 # known limit: with the shared coupling a ball 1-3 cells in radius drags fluid nodes with it and rises far
-# slower than the ideal (near a tracer); two_phase about twice as fast. ~40 s, one core.
+# slower than the ideal (near a tracer); two_phase about twice as fast. ~50 s, one core.
 name: buoyant_rise
 resolutions: [64, 128]             # grid cells per tank side (1.28 and 2.56 cells per ball radius)
 density_ratios: [0.16, 0.56, 0.875]  # ball / fluid density (0.56: the scoop task's 1.8 / 3.2)

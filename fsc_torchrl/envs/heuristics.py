@@ -17,11 +17,10 @@ class ScoopHeuristic:
 
     The balls behave almost like tracers of the sloshing flow (a spoon coming at a ball from the
     side pushes it away with its bow wave), so the heuristic does not chase one: it keeps the
-    cavity under the mean x of the balls (target variant: under the good ball whose cavity-wide
-    column holds the most good minus bad balls; :func:`make_heuristic` gives that variant the
-    :class:`ScoopTargetHeuristic`) while it dives at ``speed`` until the spoon's bottom is within
-    ``floor_gap`` of the floor, then rises at ``speed``, lifting the column of fluid above the cavity with the balls in it, and once at the
-    goal's height holds the spoon at the goal (PD control), upright. Vertical speeds are tracked
+    cavity under the mean x of the balls while it dives at ``speed`` until the spoon's bottom is
+    within ``floor_gap`` of the floor, then rises at ``speed``, lifting the column of fluid above
+    the cavity with the balls in it, and once at the goal's height holds the spoon at the goal
+    (PD control), upright. (Scoop target balls has its own :class:`ScoopTargetHeuristic`.) Vertical speeds are tracked
     with a proportional acceleration that closes the error in ``response_steps`` steps; gains
     are in 1/s^2 and 1/s; actions are accelerations divided by the task's acceleration scales,
     clipped to [-1, 1].
@@ -41,15 +40,6 @@ class ScoopHeuristic:
         self.floor = scene.domain.interior_lo[1]
         self._rising = np.zeros(env.num_envs, dtype=bool)  # per env: dived, now rising
 
-    def _target_x(self, x: np.ndarray, bad) -> np.ndarray:
-        """``[B]``: the mean x of the balls, or (target variant) the x of the good ball whose
-        cavity-wide column holds the most good minus bad balls."""
-        if bad is None:
-            return x.mean(axis=1)
-        column = np.abs(x[:, :, None] - x[:, None, :]) < self.half_width  # [B, candidate, ball]
-        score = np.where(bad, -np.inf, (column * np.where(bad, -1.0, 1.0)[:, None, :]).sum(axis=-1))
-        return x[np.arange(len(x)), np.argmax(score, axis=1)]
-
     def actions(self) -> np.ndarray:
         solver, cfg = self.env.solver, self.task.config
         spoon, balls = solver.driver_state(), solver.body_state()["position"]
@@ -57,7 +47,7 @@ class ScoopHeuristic:
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
         self._rising &= self.env.steps > 0  # a new episode dives again
         self._rising |= c[:, 1] + self.bottom < self.floor + self.floor_gap
-        balls_x = self._target_x(balls[..., 0], self.task.bad_balls)
+        balls_x = balls[..., 0].mean(axis=1)
         goal = np.asarray(cfg.goal)
         at_goal = self._rising & (c[:, 1] >= goal[1])
         target_x = np.where(at_goal, goal[0], balls_x - self.cavity_x)
@@ -109,6 +99,10 @@ class ScoopTargetHeuristic(ScoopHeuristic):
     """
 
     DIVE, SWEEP, RISE, HOLD = range(4)
+    PHASE_TOLERANCE = 0.01  #: m: a phase's target height counts as reached within this
+    AIM_TOLERANCE = 0.015  #: m: the cavity counts as centred under the ball within this
+    RISE_OVERSHOOT = 0.05  #: m: the rise aims this far above the goal, to cross it at speed
+    HOLD_SPEED = 1.0  #: m/s: vertical speed limit while holding at the goal
 
     def __init__(self, env: FluidSolidEnv, side_offset: float = -0.1, margin: float = 0.04,
                  dive_speed: float = 3.0, move_speed: float = 2.0, sweep_speed: float = 0.5, rise_speed: float = 0.5,
@@ -143,7 +137,8 @@ class ScoopTargetHeuristic(ScoopHeuristic):
 
     def actions(self) -> np.ndarray:
         solver, cfg = self.env.solver, self.task.config
-        spoon, pos = solver.driver_state(), solver.body_state()["position"]
+        spoon, bodies = solver.driver_state(), solver.body_state()
+        pos = bodies["position"]
         c, v = spoon["center"][:, 0], spoon["velocity"][:, 0]
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
         steps, bad, phase = np.asarray(self.env.steps).reshape(-1), self.task.bad_balls, self.phase
@@ -162,19 +157,19 @@ class ScoopTargetHeuristic(ScoopHeuristic):
         start_x = np.clip(aim + offset * self._side, self.x_min, self.x_max)
         # spoon centre height (= the cavity's rim) under the ball, no deeper than the floor allows
         depth = np.maximum(ball[:, 1] - self.margin, self.floor + self.floor_gap - self.bottom)
-        phase[(phase == self.DIVE) & (c[:, 1] < depth + 0.01)] = self.SWEEP
-        phase[(phase == self.SWEEP) & (np.abs(c[:, 0] - aim) < 0.015)] = self.RISE
+        phase[(phase == self.DIVE) & (c[:, 1] < depth + self.PHASE_TOLERANCE)] = self.SWEEP
+        phase[(phase == self.SWEEP) & (np.abs(c[:, 0] - aim) < self.AIM_TOLERANCE)] = self.RISE
         goal = np.asarray(cfg.goal)
-        phase[(phase == self.RISE) & (c[:, 1] >= goal[1] - 0.01)] = self.HOLD
-        no_good = ~(self.task.balls_in_spoon(solver) & ~bad).any(axis=1)
+        phase[(phase == self.RISE) & (c[:, 1] >= goal[1] - self.PHASE_TOLERANCE)] = self.HOLD
+        no_good = ~(self.task.balls_in_spoon(solver, bodies, spoon) & ~bad).any(axis=1)
         retry = (phase == self.HOLD) & no_good & (steps < self.retry_until)
         phase[retry] = self.DIVE
         self._pick |= retry
         dive, sweep, rise = phase == self.DIVE, phase == self.SWEEP, phase == self.RISE
         target_x = np.select([dive, sweep, rise], [start_x, aim, aim], goal[0])
         max_vx = np.select([dive, sweep, rise], [self.move_speed, self.sweep_speed, self.sweep_speed], self.move_speed)
-        target_y = np.select([dive, sweep, rise], [depth, depth, goal[1] + 0.05], goal[1])
-        max_vy = np.select([dive, rise], [self.dive_speed, self.rise_speed], 1.0)
+        target_y = np.select([dive, sweep, rise], [depth, depth, goal[1] + self.RISE_OVERSHOOT], goal[1])
+        max_vy = np.select([dive, rise], [self.dive_speed, self.rise_speed], self.HOLD_SPEED)
         vx = np.clip(self.pos_gain * (target_x - c[:, 0]), -max_vx, max_vx)
         vy = np.clip(self.pos_gain * (target_y - c[:, 1]), -max_vy, max_vy)
         response = self.response_steps * solver.config.control_dt

@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 
 BOUNDARY_TYPES = ("slip", "sticky", "open")
 SCHEDULES = ("auto", "env_parallel", "particle_parallel")
-RIGID_COUPLINGS = ("two_phase", "shared")
+RIGID_COUPLINGS = ("shared", "two_phase")
 
 
 def _check_positive(name: str, value: float) -> None:

@@ -79,8 +79,10 @@ class Particles:
         self._load(ids, st("x", np.float32), st("v", np.float32), st("mass", np.float32),
                    st("volume", np.float32), st("material", np.int32), st("active", np.int32))
 
-    def to_numpy(self, env: int) -> dict:
-        """Copy of env ``env``'s particles (for tests, validation and plots; not a hot path)."""
-        out = {name: getattr(self, name).to_numpy()[env] for name in ("x", "v", "J", "mass", "vol", "mat", "active")}
+    def to_numpy(self, env=None) -> dict:
+        """Copy of env ``env``'s particles, or of every env's (leading env axis) for ``None``
+        (for tests, validation and plots; not a hot path). Each call copies every env from the
+        device, so read all envs at once rather than one call per env."""
+        out = {name: getattr(self, name).to_numpy() for name in ("x", "v", "J", "mass", "vol", "mat", "active")}
         out["active"] = out["active"].astype(bool)
-        return out
+        return out if env is None else {name: a[env] for name, a in out.items()}

@@ -636,9 +636,9 @@ class MPMSolver:
         """RGB frames ``[num_envs, H, W, 3]`` uint8 (2D: the scene; 3D: a front view)."""
         return self.renderer.render(width)
 
-    def particles(self, env: int = 0) -> dict:
+    def particles(self, env: Optional[int] = 0) -> dict:
         """NumPy copy of one env's particle arrays (``x``, ``v``, ``J``, ``mass``, ``vol``,
-        ``mat``, ``active``)."""
+        ``mat``, ``active``); ``env=None``: every env's, with a leading env axis (one copy)."""
         return self.p.to_numpy(env)
 
     def describe(self) -> dict:

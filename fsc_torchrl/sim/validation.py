@@ -225,6 +225,12 @@ def _body_in_pool_envs(domain: Domain, fluid: FluidMaterial, shape, centre, dens
     return layout, states, spacing
 
 
+def _env_particles(solver: MPMSolver) -> list:
+    """Every env's particles as one dict per env, from a single copy off the device."""
+    every = solver.particles(None)
+    return [{name: a[k] for name, a in every.items()} for k in range(solver.num_envs)]
+
+
 def _tilt(rotation: np.ndarray) -> float:
     """Angle (rad) between a body's up axis and the world's y axis (2D: |rotation angle|)."""
     return float(math.acos(float(np.clip(rotation[1, 1], -1.0, 1.0))))
@@ -568,8 +574,7 @@ def flotation_single_dim(dim: int = 2, density_ratios: Sequence[float] = (0.3, 0
         ts.append(round(i * record_interval_s, 9))
         bs = solver.body_state()
         vm = 0.0
-        for k in range(len(ratios)):
-            p = solver.particles(k)
+        for k, p in enumerate(_env_particles(solver)):
             vm = max(vm, float(np.sqrt(np.sum(p["v"] ** 2, axis=1)).max()))
             c, rot = bs["position"][k, 0].astype(np.float64), bs["rotation"][k, 0].astype(np.float64)
             bottom = float(c[1] + (corners @ rot.T)[:, 1].min())
@@ -916,7 +921,7 @@ def buoyant_rise(resolutions: Sequence[int] = (64, 128), density_ratios: Sequenc
             if i > 0:
                 solver.step()
             y[i] = solver.body_state()["position"][:, 0, 1]
-            ps = [solver.particles(k) for k in range(len(ratios))]
+            ps = _env_particles(solver)
             if bands is None:  # fluid at the ball's starting height, farther than tank_m / 4 along x
                 bands = [(p["mat"] == FLUID) & p["active"] & (np.abs(p["x"][:, 1] - centre[1]) < spacing)
                          & (np.abs(p["x"][:, 0] - centre[0]) > 0.25 * tank_m) for p in ps]
