@@ -34,7 +34,7 @@ Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupli
     compressed and pushed back. The phases slip past each other (inviscid); drivers scatter
     into both fields, so they push fluid and bodies alike. Small bodies rise 1.5-2.3x as fast
     as with ``shared`` (nearer to the ideal) at ~1.5x the cost per step; nothing stops fluid
-    from overlapping a body except that pressure (up to ~10 fluid particles inside a rising
+    from overlapping a body except that pressure (up to 14 fluid particles inside a rising
     ball of 1.3 cells radius).
 """
 
