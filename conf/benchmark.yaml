@@ -1,6 +1,9 @@
 # Simulator throughput benchmark: python recipes/benchmark.py scene=paper2d num_envs=8 steps=50 out=bench.json
 # Env throughput (observations, rewards and resets included):
 #   python recipes/benchmark.py env=scoop_balls quality=paper num_envs=1 steps=50 out=bench.json
+# One training update against the same math in plain PyTorch (no simulator; this mode reads its
+# own arguments update=, experiment=, updates=, seed=, out= and none of the keys below):
+#   python recipes/benchmark.py update=two_step_sd3 experiment=cpu/scoop_balls updates=100 out=update.json
 defaults:
   - env: null           # config group conf/env/: env=scoop_balls times that env instead of a scene
   - _self_

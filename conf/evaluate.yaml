@@ -4,13 +4,14 @@
 #   python recipes/evaluate.py checkpoint=<run_dir> env.quality=paper      # another resolution (paper Fig. 9)
 #   python recipes/evaluate.py policy=heuristic env_name=scoop_balls episodes=20
 #   python recipes/evaluate.py checkpoint=<run_dir> policy=random          # a baseline on the run's env
+#   python recipes/evaluate.py policy=pretrained env_name=squeeze_double_walls episodes=32  # a shipped controller
 defaults:
   - override hydra/job_logging: stdout
   - _self_
 
 checkpoint: null      # a run dir (its newest valid checkpoint), a checkpoint folder or its state.pt
-policy: trained       # trained | heuristic | random
-env_name: null        # baselines without a checkpoint: the env (a conf/env name)
+policy: trained       # trained | pretrained (shipped, needs env_name) | heuristic | random
+env_name: null        # pretrained, and baselines without a checkpoint: the env (a conf/env name)
 episodes: 10          # the paper evaluates 2000
 num_envs: 8           # envs simulated together; episodes run in rounds of num_envs
 seed: 12345           # initial states of the evaluation episodes (not those of training)

@@ -5,7 +5,7 @@ defaults:
   - override hydra/job_logging: stdout
   - _self_
 
-policy: heuristic      # heuristic | random | zero
+policy: heuristic      # heuristic | random | zero | pretrained (the shipped controller; env options are its own)
 steps: null            # control steps; null: the env's episode length
 seed: 0
 out: outputs/rollout/${hydra:runtime.choices.env}_${policy}.gif

@@ -23,12 +23,14 @@ resume: null                  # a run_dir to continue (same frame count, same re
 
 device: cpu                   # networks and replay storage
 arch: cpu                     # Taichi backend: cpu | cuda | gpu | auto
-threads: null                 # Taichi CPU threads; null: all cores available
+threads: null                 # Taichi CPU threads of the simulator; null: all cores (async: those the learner leaves)
 torch_threads: 1              # torch intra-op threads; 1: on a shared CPU, OpenMP spinning made 2 threads ~20x slower
 fast_compile: false           # shorter Taichi compiles, slower kernels (tests)
 progress_bar: true            # tqdm bar with frames, fps and latest returns
 
 collector:
+  mode: auto                  # auto | sync | async: async simulates in a worker process while the learner
+                              # updates (policy lag: one batch); auto = async for off-policy algos on >= 2 cores
   num_envs: 8                 # envs simulated together (one batched env)
   frames_per_batch: 400       # frames per collector batch (a multiple of num_envs)
   total_frames: 8000          # training budget in env frames (a multiple of frames_per_batch)
@@ -37,6 +39,7 @@ collector:
 network:
   hidden: [128, 128]          # hidden layers of actors and critics (paper: [400, 300])
   activation: relu            # relu | tanh | elu
+  critic_layer_norm: false    # LayerNorm in the critics' hidden layers
 
 target_samples: 10            # K, next actions sampled per state by the SD3-family targets (paper: 50)
 

@@ -1,7 +1,9 @@
-"""Simulator throughput of a named scene, or of a benchmark env with its observations.
+"""Simulator throughput of a named scene, of a benchmark env with its observations, or of one
+training update.
 
     python recipes/benchmark.py scene=paper2d num_envs=8 steps=50 out=bench.json
     python recipes/benchmark.py env=scoop_balls quality=paper num_envs=1 steps=50 out=bench.json
+    python recipes/benchmark.py update=two_step_sd3 experiment=cpu/scoop_balls updates=100 out=update.json
 
 Prints one JSON object (and writes it to ``out`` if given)::
 
@@ -28,6 +30,16 @@ the time includes the task's observation, reward and metrics, the sampled ``flui
 and the resets of finished episodes. ``quality`` is then the env's ``paper``/``small`` preset and
 ``scene`` reports the env name; extras ``env``, ``observation_dim``, ``fluid_velocity_shape`` and
 ``episodes_ended``.
+
+With ``update=<algo>`` (any algo but ppo) and ``experiment=<preset>`` (a conf/experiment/ preset,
+e.g. ``cpu/scoop_balls`` or ``paper/scoop_balls``) one ``Algorithm.update`` is timed on random
+replay rows of the preset's shapes, interleaved with the same math in plain PyTorch
+(:mod:`fsc_torchrl.training.update_benchmark`); no simulator runs. Keys: ``ms_per_update``
+(median), ``updates_per_s``, ``plain_ms_per_update``, ``ratio`` (ours / plain), ``obs_dim``,
+``action_dim``, ``hidden``, ``batch_size``, ``target_samples``, ``torch_threads`` and a few
+extras. Options: ``updates`` (timed updates, a positive integer, default 50), ``seed`` and
+``out``. This mode does not go through Hydra (``experiment`` names a train-config preset, not a
+group of conf/benchmark.yaml).
 """
 
 import json
@@ -262,17 +274,47 @@ def run(cfg: DictConfig) -> dict:
     return result
 
 
-@hydra.main(version_base=None, config_path="../conf", config_name="benchmark")
-def main(cfg: DictConfig) -> None:
-    result = run(cfg)
-    text = json.dumps(result)
-    print(text, flush=True)
-    if cfg.out:
-        out = os.path.abspath(str(cfg.out))
-        os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-        with open(out, "w") as f:
+UPDATE_OPTIONS = {"update": None, "experiment": None, "updates": "50", "seed": "0", "out": None}
+
+
+def write_result(result: dict, out) -> None:
+    """Print ``result`` as one JSON line and write it to ``out`` (if given)."""
+    print(json.dumps(result), flush=True)
+    if out:
+        path = os.path.abspath(str(out))
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        with open(path, "w") as f:
             f.write(json.dumps(result, indent=2) + "\n")
 
 
+def update_main(argv) -> None:
+    """``update=<algo> experiment=<preset> [updates=N] [seed=S] [out=FILE]``: time one update."""
+    from fsc_torchrl.training.update_benchmark import benchmark_update, check_arguments
+
+    options = dict(UPDATE_OPTIONS)
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in options:
+            raise SystemExit(f"benchmark update mode: unknown argument {arg!r}; valid: "
+                             f"{', '.join(k + '=...' for k in options)}")
+        options[key] = value
+    if options["experiment"] is None:
+        raise SystemExit("benchmark update mode needs experiment=<preset>, e.g. experiment=cpu/scoop_balls")
+    try:
+        updates = check_arguments(options["update"], options["experiment"], options["updates"])
+        seed = int(options["seed"])
+    except ValueError as err:
+        raise SystemExit(f"benchmark update mode: {err}") from None
+    result = benchmark_update(options["update"], options["experiment"], updates, seed=seed)
+    write_result(result, options["out"])
+
+
+@hydra.main(version_base=None, config_path="../conf", config_name="benchmark")
+def main(cfg: DictConfig) -> None:
+    write_result(run(cfg), cfg.out)
+
+
 if __name__ == "__main__":
+    if any(arg.startswith("update=") for arg in sys.argv[1:]):
+        sys.exit(update_main(sys.argv[1:]))
     sys.exit(main())

@@ -138,3 +138,40 @@ def test_benchmark_recipe_times_an_env_with_its_observations(tmp_path):
     assert printed["grid"] == [64, 64] and printed["fluid_velocity_shape"] == [2, 64, 64]
     assert printed["observation_dim"] == 26 and printed["num_envs"] == 2 and printed["steps"] == 3
     assert printed["env_steps_per_s"] == pytest.approx(2 * 1000.0 / printed["ms_per_step"], rel=1e-2)
+
+
+UPDATE_KEYS = {"ms_per_update", "updates_per_s", "plain_ms_per_update", "ratio", "obs_dim", "action_dim", "hidden",
+               "batch_size", "target_samples", "torch_threads"}
+
+
+def _benchmark(tmp_path, *args):
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, str(REPO / "recipes" / "benchmark.py"), *args], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=240)
+
+
+@pytest.mark.parametrize("algo", ["two_step_sd3", "sac"])
+def test_benchmark_recipe_times_an_update_against_plain_pytorch(tmp_path, algo):
+    proc = _benchmark(tmp_path, f"update={algo}", "experiment=cpu/scoop_balls", "updates=2", "out=bench/update.json")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    written = json.loads((tmp_path / "bench" / "update.json").read_text())
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == written
+    assert UPDATE_KEYS <= set(written)
+    assert written["update"] == algo and written["updates"] == 2 and written["torch_threads"] == 1
+    assert written["obs_dim"] == 58 and written["action_dim"] == 3 and written["hidden"] == [128, 128]
+    assert written["batch_size"] == 128 and written["target_samples"] == 10
+    assert written["ratio"] == pytest.approx(written["ms_per_update"] / written["plain_ms_per_update"], rel=1e-2)
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["update.json"]  # nothing else written
+
+
+@pytest.mark.parametrize("args, message", [
+    (["update=dqn", "experiment=cpu/scoop_balls"], "unknown update='dqn'"),
+    (["update=td3", "experiment=cpu/nowhere"], "unknown experiment='cpu/nowhere'"),
+    (["update=td3", "experiment=cpu/scoop_balls", "updates=0"], "updates='0'"),
+    (["update=td3", "experiment=cpu/scoop_balls", "updates=2.5"], "updates='2.5'"),
+    (["update=td3", "experiment=cpu/scoop_balls", "updatez=3"], "unknown argument 'updatez=3'"),
+])
+def test_benchmark_update_mode_names_the_bad_value(tmp_path, args, message):
+    proc = _benchmark(tmp_path, *args)
+    assert proc.returncode != 0 and message in proc.stderr
+    assert not list(tmp_path.iterdir())

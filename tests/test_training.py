@@ -32,7 +32,7 @@ TINY = [
     "env=pendulum", "experiment=cpu/pendulum", "collector.frames_per_batch=100", "collector.total_frames=600",
     "collector.init_random_frames=200", "network.hidden=[32,32]", "target_samples=4", "optim.batch_size=32",
     "optim.utd_ratio=0.5", "replay.size=2000", "eval.episodes=1", "eval.every_frames=100000",
-    "checkpoint.every_frames=200", "progress_bar=false", "plot=false",
+    "checkpoint.every_frames=200", "progress_bar=false", "plot=false", "collector.mode=sync",
 ]
 INTERRUPT_AT = 400  # frames
 
@@ -273,3 +273,55 @@ def test_tiny_scoop_run_with_fedg_and_baselines(tmp_path):
 
     with pytest.raises(ValueError, match="features=none or pooled"):
         make_env(encoder, num_envs=1, seed=0, quality="paper")
+
+
+# -- baselines and shipped controllers ------------------------------------------------------------
+def test_exported_controller_acts_like_its_checkpoint(tmp_path, monkeypatch):
+    from fsc_torchrl.training import controllers
+    from fsc_torchrl.training.agent import load_agent
+    from tensordict import TensorDict
+
+    run_dir = tmp_path / "run"
+    train(tiny(run_dir, "algo=two_step_sd3", "collector.total_frames=400"))
+    path = controllers.export_controller(run_dir, "pendulum", directory=tmp_path / "shipped", info={"note": "test"})
+    assert controllers.available_controllers(tmp_path / "shipped") == ["pendulum"]
+    # no target networks in the file: it is smaller than the checkpoint's loss
+    payload = torch.load(path, weights_only=False)
+    assert not any(k.startswith("target_") for k in payload["loss"]) and payload["info"] == {"note": "test"}
+    shipped = controllers.load_controller("pendulum", directory=tmp_path / "shipped")
+    agent = load_agent(run_dir)
+    obs = TensorDict(observation=torch.randn(5, 3), batch_size=[5])
+    assert torch.equal(shipped.policy(obs.clone())["action"], agent.policy(obs.clone())["action"])
+    with pytest.raises(ValueError, match="no pretrained controller 'scoop'"):
+        controllers.load_controller("scoop", directory=tmp_path / "shipped")
+
+    monkeypatch.setattr(controllers, "CONTROLLERS_DIR", tmp_path / "shipped")
+    results = evaluate(eval_config(policy="pretrained", env_name="pendulum", episodes=2, num_envs=2,
+                                   out_dir=str(tmp_path / "eval")))
+    assert results["policy"] == "pretrained" and results["episodes"] == 2 and len(results["per_episode"]["return"]) == 2
+    assert results["label"].startswith("pretrained two_step_sd3")
+
+
+def test_baselines_are_merged_and_drawn(tmp_path):
+    from fsc_torchrl.training.baselines import load_baselines, update_baselines
+    from fsc_torchrl.training.plots import plot_learning_curve
+
+    path = tmp_path / "baselines.json"
+    update_baselines([("scoop_balls", "small", "random", {"mean": 1.0, "std": 2.0, "se": 0.25, "episodes": 64})], path)
+    update_baselines([("scoop_balls", "small", "heuristic", {"mean": 5.0, "std": 2.0, "se": 0.25, "episodes": 64})], path)
+    assert set(load_baselines("scoop_balls", "small", path)) == {"random", "heuristic"}
+    assert load_baselines("scoop_balls", "paper", path) == {} and load_baselines("pendulum", None, path) == {}
+    run_dir = tmp_path / "run"
+    train(tiny(run_dir, "algo=td3", "collector.total_frames=200"))
+    out = plot_learning_curve(run_dir, tmp_path / "curve.png", baselines=load_baselines("scoop_balls", "small", path))
+    assert out.stat().st_size > 0
+
+
+def test_shipped_baselines_cover_every_2d_task():
+    from fsc_torchrl.training.baselines import load_baselines
+
+    for name in ENVS:
+        entry = load_baselines(name, "small")
+        assert {"random", "heuristic"} <= set(entry), name
+        for value in entry.values():
+            assert value["episodes"] >= 32 and value["se"] == pytest.approx(value["std"] / value["episodes"] ** 0.5)

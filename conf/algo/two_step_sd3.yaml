@@ -6,6 +6,7 @@ policy_delay: 1
 beta: 10.0
 policy_noise: 0.2
 noise_clip: 0.5
+pretanh_penalty: 0.01      # λ of the actor's pre-tanh penalty λ·mean|Q|·mean(u²) (0: off; fsc_torchrl.objectives.action_penalty)
 importance_sampling: false
 loss_function: l2
 num_steps: 2              # rows (s, a, s', a', s'') from NStepTransitionBuilder(2)

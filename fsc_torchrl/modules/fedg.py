@@ -25,6 +25,8 @@ from tensordict.nn import TensorDictModuleBase
 
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from .seeded import GeneratorPickling
+
 #: the env's observation of r_Omega at a state (``("next", ...)`` holds r_Omega(s'))
 SUBGOAL_REWARD_KEY = "subgoal_reward"
 #: the guide bit fed to actor and critic (0: task policy pi, 1: guide pi_Omega)
@@ -80,7 +82,7 @@ class AppendGuideBit(TensorDictModuleBase):
         return tensordict
 
 
-class FEDGGuideSelector(TensorDictModuleBase):
+class FEDGGuideSelector(GeneratorPickling, TensorDictModuleBase):
     """Collection-time guide selection of FEDG, wrapped around the guide-bit actor.
 
     Args:

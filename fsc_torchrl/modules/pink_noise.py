@@ -31,6 +31,8 @@ from tensordict.utils import expand_right
 from torchrl.data.tensor_specs import Composite, TensorSpec
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from .seeded import GeneratorPickling
+
 #: exponents of the named noise colours
 WHITE, PINK, RED = 0.0, 1.0, 2.0
 
@@ -79,7 +81,7 @@ def powerlaw_noise(
     return noise.to(dtype or torch.get_default_dtype())
 
 
-class PinkNoiseModule(TensorDictModuleBase):
+class PinkNoiseModule(GeneratorPickling, TensorDictModuleBase):
     r"""Coloured-noise exploration module (state in the TensorDict, reset per env on ``is_init``).
 
     Args:

@@ -145,9 +145,7 @@ class TwoStepSD3Loss(SD3Loss):
         levels = self._levels(tensordict)
         batch = tensordict.batch_size
         n = self.num_steps
-        # V_i at every level in one batched call: [2, n, *batch]
-        states = torch.stack([lvl.select(*self._state_keys, strict=False) for lvl in levels], 0)
-        values = self.soft_state_value(states)
+        values = self._level_soft_values(levels)  # V_i at every level in one batched call: [2, n, *batch]
         continues = [self._continues(levels, k) for k in range(1, n)]  # level k -> k+1
         targets = []
         for twin in range(NUM_TWINS):

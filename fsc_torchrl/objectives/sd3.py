@@ -19,10 +19,25 @@ Truncation is not termination: a truncated ``s'`` is bootstrapped (TorchRL's TD0
 ``("next", "terminated")``).
 
 The networks follow :class:`~torchrl.objectives.TD3Loss`: both the actors and the critics are
-stored as stacked functional parameters (``convert_to_functional(..., expand_dim=2)``) and run
-with ``vmap``; pass one module (TorchRL duplicates and re-initialises it) or a list of two modules
-(stacked as given). Because the actors are stacked, the trained actors live in the loss: act with
-:class:`TwinActorPolicy`, which reads the loss's current parameters.
+stored as stacked functional parameters (``convert_to_functional(..., expand_dim=2)``, leaves
+``[2, ...]``). Pass one module or a list of two:
+
+* actors: one module is twin 0 and a copy re-initialised as TorchRL does is twin 1; a list is
+  stacked as given. The parameters and buffers of the module(s) passed then *share storage* with
+  their twin's slice of ``actor_network_params``, so an optimiser over ``loss.actor_network_params.values(True, True)``
+  trains them and a script that collects with its own actor (as TorchRL's TD3 scripts do) acts
+  with the trained weights. (An optimiser over ``actor.parameters()`` trains nothing: the loss's
+  gradients go to the stacked parameters.)
+* critics: as TD3Loss (one module: two re-initialised copies; a list: stacked as given).
+
+:class:`TwinActorPolicy` acts with SD3's rule over both actors.
+
+Networks that are ``TensorDictModule`` s over MLPs (``nn.Linear``, ``nn.LayerNorm``, elementwise
+activations, :class:`~fsc_torchrl.modules.ScaledTanh`) are evaluated by
+:class:`~fsc_torchrl.objectives.stacked_mlp.StackedMLP` instead of TorchRL's ``vmap`` over the
+module (same math; at the cpu preset a two-step update spends 3-5 ms less in TensorDict / vmap /
+parameter swapping and the target's first critic layer is computed once per state instead of once
+per sampled action); any other module (e.g. FEDG's guide-bit networks) keeps the ``vmap`` path.
 """
 
 from __future__ import annotations
@@ -34,6 +49,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import dispatch, TensorDictModule, TensorDictModuleBase
 from tensordict.utils import NestedKey
+from torch import nn
 from torch.distributions import Normal
 
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec
@@ -45,6 +61,9 @@ from torchrl.objectives.utils import (
     distance_loss,
     ValueEstimators,
 )
+
+from .action_penalty import diagnostics, penalty, pretanh_from_action
+from .stacked_mlp import cached_leaves, flat_inputs, StackedMLP
 
 #: SD3 is defined with two actors and two critics, paired one to one
 NUM_TWINS = 2
@@ -78,11 +97,38 @@ def _action_bounds(
     return low, high
 
 
+def share_twin_storage(module: nn.Module, stacked: TensorDictBase, index: int) -> None:
+    """Make the parameters and buffers of ``module`` views of copy ``index`` of ``stacked``.
+
+    Parameters
+    ----------
+    module
+        The module whose parameters were stacked (``TensorDict.from_modules``).
+    stacked
+        The stacked parameters (leaves ``[N, ...]``, keys as ``TensorDict.from_module(module)``).
+    index
+        Which copy ``module`` becomes.
+
+    After it, in-place updates of ``stacked`` (optimiser steps, ``load_state_dict``) are seen by
+    ``module``; ``module``'s parameters are new leaves (gradients never reach them).
+    """
+    for key, value in stacked.items(True, True):
+        *path, name = key
+        owner = module.get_submodule(".".join(path))
+        view = value.data[index]
+        if name in owner._parameters:
+            setattr(owner, name, nn.Parameter(view, requires_grad=owner._parameters[name].requires_grad))
+        else:
+            owner._buffers[name] = view
+
+
 class SD3Loss(LossModule):
     r"""SD3 loss (Softmax Deep Double Deterministic policy gradients).
 
     Args:
         actor_network: the deterministic actor (writes ``action``), or a list of two actors.
+            The module(s) passed share storage with their twin's parameters (see the module
+            docstring), so they act with the trained weights.
         qvalue_network: the critic (reads the observation keys and ``action``, writes
             ``state_action_value``), or a list of two critics.
 
@@ -105,6 +151,14 @@ class SD3Loss(LossModule):
         reduction: ``"mean"`` (default), ``"sum"`` or ``"none"``.
         deactivate_vmap: replace ``vmap`` by a loop (for modules vmap cannot trace).
         use_prioritized_weights: as in TD3Loss.
+        fast_path: evaluate MLP networks with :class:`~fsc_torchrl.objectives.stacked_mlp.StackedMLP`
+            (default True; other networks always use ``vmap``). The attribute of the same name
+            can be switched at any time; :attr:`fast_path_active` tells which path runs.
+        pretanh_penalty: ``λ >= 0`` of the pre-tanh action penalty
+            (:mod:`~fsc_torchrl.objectives.action_penalty`): each actor's loss gains
+            ``λ · mean|Q_i| · mean(u_i²)``. Default 0 (the plain SD3 actor loss). ``u`` is the
+            input of the actor's final ``ScaledTanh`` on the lean path, else recovered from the
+            action with ``atanh``.
 
     Calling the loss returns ``loss_actor`` and ``loss_qvalue`` (plus diagnostics) and writes
     the TD error to the ``priority`` key; :meth:`value_loss` and :meth:`actor_loss` can be called
@@ -147,6 +201,8 @@ class SD3Loss(LossModule):
         "state_action_value_actor",
         "next_state_value",
         "target_value",
+        "pretanh_abs",
+        "saturated_fraction",
     ]
 
     actor_network: TensorDictModule
@@ -175,7 +231,11 @@ class SD3Loss(LossModule):
         reduction: str | None = None,
         deactivate_vmap: bool = False,
         use_prioritized_weights: str | bool = "auto",
+        fast_path: bool = True,
+        pretanh_penalty: float = 0.0,
     ) -> None:
+        if not pretanh_penalty >= 0:
+            raise ValueError(f"pretanh_penalty must be >= 0, got {pretanh_penalty!r}")
         if int(num_samples) != num_samples or num_samples < 1:
             raise ValueError(f"num_samples must be an integer >= 1, got {num_samples!r}")
         if not beta >= 0:  # also rejects nan
@@ -197,12 +257,16 @@ class SD3Loss(LossModule):
         self.delay_actor = delay_actor
         self.delay_qvalue = delay_qvalue
         self.deactivate_vmap = deactivate_vmap
-        self.convert_to_functional(
-            actor_network, "actor_network", NUM_TWINS, create_target_params=delay_actor
-        )
+        actors = list(actor_network) if isinstance(actor_network, (list, tuple)) else [actor_network]
+        passed = TensorDict.from_module(actors[0]).detach().clone()
+        self.convert_to_functional(actor_network, "actor_network", NUM_TWINS, create_target_params=delay_actor)
+        if len(actors) == 1:  # TorchRL re-initialised both copies: twin 0 is the module passed
+            self._set_twin(0, passed)
+        # kept out of the module tree: their parameters are views of actor_network_params
+        self.__dict__["_shared_actors"] = actors
+        self._share_actor_storage()
         if separate_losses:
-            first = actor_network[0] if isinstance(actor_network, (list, tuple)) else actor_network
-            policy_params = list(first.parameters())
+            policy_params = list(actors[0].parameters())
         else:
             policy_params = None
         self.convert_to_functional(
@@ -217,6 +281,7 @@ class SD3Loss(LossModule):
         self.policy_noise = float(policy_noise)
         self.noise_clip = float(noise_clip)
         self.importance_sampling = bool(importance_sampling)
+        self.pretanh_penalty = float(pretanh_penalty)
         self.loss_function = loss_function
         low, high = _action_bounds(action_spec, bounds, self.tensor_keys.action)
         device = next(iter(self.parameters()), torch.empty(0)).device
@@ -224,6 +289,45 @@ class SD3Loss(LossModule):
         self.register_buffer("max_action", high.to(device))
         self.reduction = "mean" if reduction is None else reduction
         self._make_vmap()
+        self.fast_path = bool(fast_path)
+        self._fast_actor = StackedMLP.from_module(self.actor_network)
+        self._fast_critic = StackedMLP.from_module(self.qvalue_network)
+
+    def _set_twin(self, index: int, values: TensorDictBase) -> None:
+        """Copy ``values`` into twin ``index`` of the actors (and of their target copies)."""
+        stacks = [self.actor_network_params, self._modules.get("target_actor_network_params")]
+        with torch.no_grad():
+            for stack in (s for s in stacks if s is not None):
+                for key, value in values.items(True, True):
+                    stack.get(key).data[index].copy_(value)
+
+    def _share_actor_storage(self) -> None:
+        for index, module in enumerate(self.__dict__.get("_shared_actors", ())):
+            share_twin_storage(module, self.actor_network_params, index)
+
+    def _apply(self, fn):
+        out = super()._apply(fn)
+        self._share_actor_storage()  # a device / dtype move gave the parameters new storage
+        return out
+
+    @property
+    def fast_path_active(self) -> bool:
+        """Whether the losses run the :class:`StackedMLP` path (``fast_path`` is set, both
+        networks are understood, the critic reads the action and the actor writes it)."""
+        actor, critic = self._fast_actor, self._fast_critic
+        return (self.fast_path and actor is not None and critic is not None
+                and actor.out_keys == [self.tensor_keys.action] and self.tensor_keys.action in critic.in_keys)
+
+    # -- pickling (a multi-process collector sends the acting policy, and with it the loss) ---
+    def __getstate__(self) -> dict:
+        # vmap closures do not pickle; caches would keep pointing at the original's tensors
+        return {k: v for k, v in super().__getstate__().items()
+                if not k.startswith("_cache") and k not in ("_vmap_qvalue_network00", "_vmap_actor_network00")}
+
+    def __setstate__(self, state: dict) -> None:
+        super().__setstate__(state)
+        self._make_vmap()
+        self._share_actor_storage()
 
     def _make_vmap(self) -> None:
         self._vmap_qvalue_network00 = _vmap_func(
@@ -297,17 +401,36 @@ class SD3Loss(LossModule):
 
         ``states`` holds the state entries (batch ``[*batch]``), e.g. ``tensordict["next"]``.
         """
-        batch = states.batch_size
-        flat = states.select(*self._state_keys, strict=False).reshape(-1)
+        return self._level_soft_values([states])[:, 0]
+
+    def _level_soft_values(self, levels: list[TensorDictBase]) -> torch.Tensor:
+        """``[2, L, *batch]``: ``SoftQ_i`` at the states of each of the ``L`` blocks (same batch).
+
+        The target noise is drawn once for all ``L * numel`` states (level-major)."""
+        batch = levels[0].batch_size
+        if self.fast_path_active:
+            values = self._fast_soft_values(levels)
+        else:
+            states = torch.stack([lvl.select(*self._state_keys, strict=False) for lvl in levels], 0)
+            values = self._vmap_soft_values(states.reshape(-1))
+        return values.reshape(NUM_TWINS, len(levels), *batch)
+
+    def _target_samples(self, target_actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(samples, noise)``, each ``[2 (actor i), K, M, A]``, around ``target_actions`` ``[2, M, A]``."""
+        noise = self._draw_target_noise(
+            torch.Size([NUM_TWINS, self.num_samples, *target_actions.shape[1:]]), target_actions
+        )
+        sampled = (target_actions.unsqueeze(1) + noise.clamp(-self.noise_clip, self.noise_clip)).clamp(
+            self.min_action, self.max_action
+        )
+        return sampled, noise
+
+    def _vmap_soft_values(self, flat: TensorDictBase) -> torch.Tensor:
+        """``[2, M]``: SoftQ at the states of ``flat`` (batch ``[M]``), by TorchRL's vmap."""
         num = flat.shape[0]
         with torch.no_grad():
             target_actions = self._twin_actions(flat, self.target_actor_network_params)  # [2, M, A]
-            noise = self._draw_target_noise(
-                torch.Size([NUM_TWINS, self.num_samples, *target_actions.shape[1:]]), target_actions
-            )
-            sampled = (target_actions.unsqueeze(1) + noise.clamp(-self.noise_clip, self.noise_clip)).clamp(
-                self.min_action, self.max_action
-            )  # [2 (actor i), K, M, A]
+            sampled, noise = self._target_samples(target_actions)
             # every target critic j scores every actor's samples; the clipped double-Q is min_j
             per_actor = flat.expand(NUM_TWINS, self.num_samples, num)
             per_critic = per_actor.select(*self.qvalue_network.in_keys, strict=False).expand(
@@ -318,9 +441,66 @@ class SD3Loss(LossModule):
                 sampled.expand(NUM_TWINS, *sampled.shape),
                 self.target_qvalue_network_params,
             )  # [2 (critic j), 2 (actor i), K, M]
-            q_min = q.min(0).values  # [2, K, M]
-            value = self._boltzmann_softmax(q_min, noise)
-        return value.reshape(NUM_TWINS, *batch)
+            return self._boltzmann_softmax(q.min(0).values, noise)
+
+    # -- the StackedMLP path (same math as the vmap path above) ------------------------------
+    def _fast_soft_values(self, levels: list[TensorDictBase]) -> torch.Tensor:
+        """``[2, M]``: SoftQ at the states of the blocks, with :class:`StackedMLP`."""
+        actor, critic = self._fast_actor, self._fast_critic
+        action_index = critic.in_keys.index(self.tensor_keys.action)
+        with torch.no_grad():
+            target_actions = actor(cached_leaves(self, actor, "target_actor_network_params"), flat_inputs(levels, actor.in_keys))
+            sampled, noise = self._target_samples(target_actions)  # [2 (actor i), K, M, A]
+            state_keys = [key for key in critic.in_keys if key != self.tensor_keys.action]
+            inputs = flat_inputs(levels, state_keys)
+            inputs.insert(action_index, None)
+            num = sampled.shape[2]
+            q = critic.sampled(cached_leaves(self, critic, "target_qvalue_network_params"), inputs, action_index,
+                               sampled.reshape(NUM_TWINS * self.num_samples, num, -1))  # [2 (critic j), 2K, M, 1]
+            q_min = q.view(NUM_TWINS, NUM_TWINS, self.num_samples, num).min(0).values
+            return self._boltzmann_softmax(q_min, noise)
+
+    def _current_q(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """``[2, *batch]``: critic i at the rows' ``(s, a)``."""
+        batch = tensordict.batch_size
+        if self.fast_path_active:
+            critic = self._fast_critic
+            q = critic(cached_leaves(self, critic, "qvalue_network_params"), flat_inputs(tensordict, critic.in_keys))
+            return q.view(NUM_TWINS, *batch)
+        states = tensordict.select(*self._state_keys, strict=False).expand(NUM_TWINS, *batch)
+        action = tensordict.get(self.tensor_keys.action)
+        return self._twin_q(states, action.expand(NUM_TWINS, *action.shape), self.qvalue_network_params)
+
+    def _actions_and_own_q(self, tensordict: TensorDictBase, detach_critic: bool,
+                           pretanh: bool = False) -> tuple[torch.Tensor, ...]:
+        """``([2, *batch, A], [2, *batch])``: actor i's action at the rows' states and critic i's
+        value of it (current parameters; the critic's detached if ``detach_critic``); with
+        ``pretanh`` also the actors' pre-tanh outputs ``u`` ``[2, *batch, A]``."""
+        batch = tensordict.batch_size
+        pre = None
+        if self.fast_path_active:
+            actor, critic = self._fast_actor, self._fast_critic
+            leaves, obs = cached_leaves(self, actor, "actor_network_params"), flat_inputs(tensordict, actor.in_keys)
+            if pretanh and actor.squashes:
+                actions, pre = actor.with_pre_squash(leaves, obs)
+            else:
+                actions = actor(leaves, obs)
+            states = flat_inputs(tensordict, [key for key in critic.in_keys if key != self.tensor_keys.action])
+            inputs = [actions if key == self.tensor_keys.action else states.pop(0).expand(NUM_TWINS, *actions.shape[1:-1], -1)
+                      for key in critic.in_keys]
+            q = critic(cached_leaves(self, critic, "qvalue_network_params", detach=detach_critic), inputs)
+            actions, q = actions.view(NUM_TWINS, *batch, -1), q.view(NUM_TWINS, *batch)
+            pre = None if pre is None else pre.view(NUM_TWINS, *batch, -1)
+        else:
+            critic_params = self._cached_detach_qvalue_network_params if detach_critic else self.qvalue_network_params
+            actions = self._twin_actions(tensordict, self.actor_network_params)
+            states = tensordict.select(*self._state_keys, strict=False).expand(NUM_TWINS, *batch)
+            q = self._twin_q(states, actions, critic_params)
+        if not pretanh:
+            return actions, q
+        if pre is None:
+            pre = pretanh_from_action(actions, self.min_action, self.max_action)
+        return actions, q, pre
 
     def _boltzmann_softmax(self, q: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """Softmax-weighted mean over the sample dim (1) of ``q`` ``[2, K, M]``."""
@@ -350,22 +530,23 @@ class SD3Loss(LossModule):
 
     # -- losses -----------------------------------------------------------------------------
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
-        """``-Σ_i Q_i(s, π_i(s))``: each actor ascends its own critic (critics are detached)."""
+        """``-Σ_i Q_i(s, π_i(s))``: each actor ascends its own critic (critics are detached);
+        plus the pre-tanh penalty ``Σ_i λ·mean|Q_i|·mean(u_i²)`` if ``pretanh_penalty > 0``."""
         weights = self._maybe_get_priority_weight(tensordict)
-        actions = self._twin_actions(tensordict, self.actor_network_params)
-        states = tensordict.select(*self._state_keys, strict=False).expand(NUM_TWINS, *tensordict.batch_size)
-        q = self._twin_q(states, actions, self._cached_detach_qvalue_network_params)
-        loss_actor = self._reduce_loss(-q.sum(0), tensordict=tensordict, weights=weights)
-        return loss_actor, {"state_action_value_actor": q.detach()}
+        _, q, pre = self._actions_and_own_q(tensordict, detach_critic=True, pretanh=True)
+        per_sample = -q
+        if self.pretanh_penalty > 0:
+            per_sample = per_sample + torch.stack([penalty(q_i, u_i, self.pretanh_penalty)
+                                                   for q_i, u_i in zip(q.unbind(0), pre.unbind(0))])
+        loss_actor = self._reduce_loss(per_sample.sum(0), tensordict=tensordict, weights=weights)
+        return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre)}
 
     def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         """``Σ_i ‖Q_i(s, a) - y_i‖``: critic i regresses onto the target of its own actor."""
         weights = self._maybe_get_priority_weight(tensordict)
         tensordict = tensordict.clone(False)
         target, next_value = self._target_and_next_value(tensordict)
-        states = tensordict.select(*self._state_keys, strict=False).expand(NUM_TWINS, *tensordict.batch_size)
-        action = tensordict.get(self.tensor_keys.action)
-        current = self._twin_q(states, action.expand(NUM_TWINS, *action.shape), self.qvalue_network_params)
+        current = self._current_q(tensordict)
         loss_qval = distance_loss(current, target, loss_function=self.loss_function).sum(0)
         metadata = {
             "td_error": (current - target).pow(2).detach(),
@@ -419,11 +600,8 @@ class TwinActorPolicy(TensorDictModuleBase):
         self.out_keys = [self.action_key]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        loss = self.loss
         with torch.no_grad():
-            actions = loss._twin_actions(tensordict, loss.actor_network_params)  # [2, *B, A]
-            states = tensordict.select(*loss._state_keys, strict=False).expand(NUM_TWINS, *tensordict.batch_size)
-            q = loss._twin_q(states, actions, loss.qvalue_network_params)  # [2, *B]
+            actions, q = self.loss._actions_and_own_q(tensordict, detach_critic=False)
             best = q.argmax(0)  # [*B]
             index = best.reshape(1, *best.shape, *([1] * (actions.ndim - best.ndim - 1)))
             action = actions.gather(0, index.expand(1, *actions.shape[1:])).squeeze(0)

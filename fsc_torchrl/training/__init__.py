@@ -10,8 +10,10 @@ One module per concept: :mod:`.config` (names, checks, composing, resume), :mod:
 :mod:`.exploration`, :mod:`.replay`, :mod:`.trainer` (the loop), :mod:`.checkpoint`,
 :mod:`.seeding`, :mod:`.interrupt`, :mod:`.evaluation` (episodes, estimation bias),
 :mod:`.tables` (the paper's columns), :mod:`.loggers`, :mod:`.plots`, :mod:`.agent` (a trained
-policy back from a checkpoint), :mod:`.policy_eval` (recipes/evaluate.py) and :mod:`.comparison`
-(recipes/report.py).
+policy back from a checkpoint), :mod:`.policy_eval` (recipes/evaluate.py), :mod:`.comparison`
+(recipes/report.py), :mod:`.allocator` (glibc settings for the updates' temporaries),
+:mod:`.reference_updates` (each update in plain PyTorch) and :mod:`.update_benchmark`
+(``recipes/benchmark.py update=...``).
 """
 
 from .agent import LoadedAgent, load_agent

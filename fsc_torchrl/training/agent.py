@@ -34,17 +34,25 @@ def load_agent(checkpoint, *, specs: Optional[EnvSpecs] = None, device: str = "c
     path = resolve_checkpoint(checkpoint)
     state = load_checkpoint(path, map_location=device)
     cfg = OmegaConf.create(state["config"])
+    agent = agent_from_state(cfg, path, int(state["counters"]["frames"]), specs=specs, device=device)
+    agent.algorithm.load_state_dict(state["algorithm"])
+    return agent
+
+
+def agent_from_state(cfg: DictConfig, path: Path, frames: int, *, specs: Optional[EnvSpecs] = None,
+                     device: str = "cpu") -> LoadedAgent:
+    """The untrained networks of run config ``cfg`` and its acting policy (load the weights
+    into ``agent.algorithm`` next)."""
     cfg.device = device
     trained = specs_from_config(cfg)
     if specs is not None and specs.observation_dim != trained.observation_dim:
         raise ValueError(f"the agent of {path} was trained on {trained.observation_dim}-D observations "
                          f"(env {cfg.env_name}, features={cfg.features.kind}) but this env gives {specs.observation_dim}-D ones")
     algorithm = make_algorithm(cfg, specs or trained)
-    algorithm.load_state_dict(state["algorithm"])
     policy = algorithm.policy
     if cfg.fedg.enabled:
         from ..modules import FEDGGuideSelector
 
         policy = FEDGGuideSelector(policy, cfg.fedg.guide_prob, subgoal_atol=cfg.fedg.subgoal_atol)
-    return LoadedAgent(cfg=cfg, algorithm=algorithm, policy=policy, checkpoint=path,
-                       frames=int(state["counters"]["frames"]), specs=specs or trained)
+    return LoadedAgent(cfg=cfg, algorithm=algorithm, policy=policy, checkpoint=path, frames=int(frames),
+                       specs=specs or trained)

@@ -4,12 +4,14 @@ the update rule (delayed actor updates, PPO epochs), over the run's networks.
 =================  ===============================================  ======================
 algo               loss                                             replay rows
 =================  ===============================================  ======================
-``td3``            ``torchrl.objectives.TD3Loss``, policy delay 2    1-step
+``td3``            :class:`~fsc_torchrl.objectives.FastTD3Loss`      1-step
+                   (TorchRL's TD3Loss, lean forward), policy delay 2
 ``sd3``            :class:`~fsc_torchrl.objectives.SD3Loss`          1-step
 ``two_step_sd3``   ``TwoStepSD3Loss(num_steps=2, operator="max")``   2-step (the paper)
 ``n_step_sd3``     ``TwoStepSD3Loss(num_steps=n, operator="max")``   n-step
 ``2sd3``           ``TwoStepSD3Loss(num_steps=2, operator="nstep")`` 2-step
-``sac``            ``torchrl.objectives.SACLoss`` (TanhNormal)       1-step
+``sac``            :class:`~fsc_torchrl.objectives.FastSACLoss`      1-step
+                   (TorchRL's SACLoss, lean forward; TanhNormal)
 ``ppo``            ``torchrl.objectives.ClipPPOLoss`` + ``GAE``      none (on-policy)
 =================  ===============================================  ======================
 """
@@ -23,12 +25,24 @@ import torch
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.objectives import ClipPPOLoss, SACLoss, SoftUpdate, TD3Loss
+from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from ..objectives import FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SD3Loss, TwinActorPolicy, TwoStepSD3Loss
+from .allocator import keep_freed_memory_for_reuse
 from .config import ALGOS, DETERMINISTIC, ON_POLICY, STOCHASTIC
 from .environment import EnvSpecs
 from .networks import make_actor, make_qvalue, make_state_value, make_stochastic_actor
+
+
+#: actor-loss diagnostics logged as ``actor/<name>`` (:func:`fsc_torchrl.objectives.action_penalty.diagnostics`)
+ACTOR_DIAGNOSTICS = ("pretanh_abs", "saturated_fraction")
+
+
+def adam(params, lr: float) -> torch.optim.Adam:
+    """``torch.optim.Adam(params, lr=lr)`` with the fused kernel (the same update; 4.6 -> 3.5 ms
+    per TD3 update at the cpu preset against the default per-tensor loop, one thread)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 def _step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, max_grad_norm) -> None:
@@ -118,10 +132,10 @@ class DeterministicActorCritic(ReplayAlgorithm):
         self.policy_delay = int(policy_delay)
         self.max_grad_norm = max_grad_norm
         self.optimizers = {
-            "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=lr_actor),
-            "critic": torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=lr_critic),
+            "actor": adam(loss.actor_network_params.values(True, True), lr=lr_actor),
+            "critic": adam(loss.qvalue_network_params.values(True, True), lr=lr_critic),
         }
-        self.target_updater = SoftUpdate(loss, tau=tau)
+        self.target_updater = ForeachSoftUpdate(loss, tau=tau)
 
     def update(self, batch: TensorDictBase) -> Dict[str, float]:
         value_loss, meta = self.loss.value_loss(batch)
@@ -132,30 +146,34 @@ class DeterministicActorCritic(ReplayAlgorithm):
             "q/target_value": meta["target_value"].mean().item(),
         }
         if self.num_updates % self.policy_delay == 0:
-            actor_loss, _ = self.loss.actor_loss(batch)
+            actor_loss, actor_meta = self.loss.actor_loss(batch)
             _step(self.optimizers["actor"], actor_loss, self.max_grad_norm)
             self.target_updater.step()
             out["loss/actor"] = actor_loss.item()
+            for key in ACTOR_DIAGNOSTICS:  # pre-tanh magnitudes: is the actor saturating?
+                if key in actor_meta:
+                    out[f"actor/{key}"] = actor_meta[key].item()
         self.num_updates += 1
         return out
 
 
 class SoftActorCritic(ReplayAlgorithm):
-    """SAC with TorchRL's SACLoss (v2: no state-value network), learned temperature."""
+    """SAC with TorchRL's SACLoss (v2: no state-value network; :class:`~fsc_torchrl.objectives.FastSACLoss`),
+    learned temperature."""
 
     family = STOCHASTIC
 
-    def __init__(self, loss: SACLoss, policy, *, lr_actor, lr_critic, lr_alpha, tau, max_grad_norm=None):
+    def __init__(self, loss, policy, *, lr_actor, lr_critic, lr_alpha, tau, max_grad_norm=None):
         super().__init__()
         self.name, self.loss, self.policy, self.num_steps = "sac", loss, policy, 1
         self.max_grad_norm = max_grad_norm
         self.optimizers = {
-            "actor": torch.optim.Adam(loss.actor_network_params.values(True, True), lr=lr_actor),
-            "critic": torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=lr_critic),
+            "actor": adam(loss.actor_network_params.values(True, True), lr=lr_actor),
+            "critic": adam(loss.qvalue_network_params.values(True, True), lr=lr_critic),
         }
         if isinstance(loss.log_alpha, torch.nn.Parameter):
-            self.optimizers["alpha"] = torch.optim.Adam([loss.log_alpha], lr=lr_alpha)
-        self.target_updater = SoftUpdate(loss, tau=tau)
+            self.optimizers["alpha"] = adam([loss.log_alpha], lr=lr_alpha)
+        self.target_updater = ForeachSoftUpdate(loss, tau=tau)
 
     def update(self, batch: TensorDictBase) -> Dict[str, float]:
         out = self.loss(batch)
@@ -188,10 +206,10 @@ class ProximalPolicyOptimization(Algorithm):
         self.epochs, self.minibatch_size = int(epochs), int(minibatch_size)
         self.max_grad_norm = max_grad_norm
         self.device = device
-        self.optimizers = {"ppo": torch.optim.Adam([
+        self.optimizers = {"ppo": adam([
             {"params": list(loss.actor_network_params.values(True, True)), "lr": lr_actor},
             {"params": list(loss.critic_network_params.values(True, True)), "lr": lr_critic},
-        ])}
+        ], lr=lr_actor)}
 
     def update_on_policy(self, batch: TensorDictBase) -> Dict[str, float]:
         """``epochs`` passes over one collector batch ``[num_envs, T]``."""
@@ -225,19 +243,19 @@ class ProximalPolicyOptimization(Algorithm):
 
 # -- builders ---------------------------------------------------------------------------------------
 def _deterministic(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
-    from ..objectives import SD3Loss, TwinActorPolicy, TwoStepSD3Loss
-
     algo, net, optim = cfg.algo, cfg.network, cfg.optim
     actor = make_actor(specs.observation_dim, specs.action_spec, net, guide_bits)
     critic = make_qvalue(specs.observation_dim, specs.action_spec, net, guide_bits)
     if algo.name == "td3":
-        loss = TD3Loss(actor, critic, action_spec=specs.action_spec, policy_noise=algo.policy_noise,
-                       noise_clip=algo.noise_clip, loss_function=algo.loss_function)
+        loss = FastTD3Loss(actor, critic, action_spec=specs.action_spec, policy_noise=algo.policy_noise,
+                           noise_clip=algo.noise_clip, loss_function=algo.loss_function,
+                           pretanh_penalty=algo.get("pretanh_penalty", 0.0))
         policy = actor  # TD3Loss keeps the actor's own parameters (no stacking)
     else:
         common = dict(action_spec=specs.action_spec, num_samples=cfg.target_samples, beta=algo.beta,
                       policy_noise=algo.policy_noise, noise_clip=algo.noise_clip,
-                      importance_sampling=algo.importance_sampling, loss_function=algo.loss_function)
+                      importance_sampling=algo.importance_sampling, loss_function=algo.loss_function,
+                      pretanh_penalty=algo.get("pretanh_penalty", 0.0))
         if algo.name == "sd3":
             loss = SD3Loss(actor, critic, **common)
         else:
@@ -253,8 +271,8 @@ def _sac(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
     algo, net, optim = cfg.algo, cfg.network, cfg.optim
     actor = make_stochastic_actor(specs.observation_dim, specs.action_spec, net)
     critic = make_qvalue(specs.observation_dim, specs.action_spec, net)
-    loss = SACLoss(actor, critic, num_qvalue_nets=2, loss_function=algo.loss_function, alpha_init=algo.alpha_init,
-                   fixed_alpha=algo.fixed_alpha, target_entropy=algo.target_entropy, action_spec=specs.action_spec)
+    loss = FastSACLoss(actor, critic, num_qvalue_nets=2, loss_function=algo.loss_function, alpha_init=algo.alpha_init,
+                       fixed_alpha=algo.fixed_alpha, target_entropy=algo.target_entropy, action_spec=specs.action_spec)
     loss.make_value_estimator(gamma=optim.gamma)
     return SoftActorCritic(loss, actor, lr_actor=optim.lr_actor, lr_critic=optim.lr_critic, lr_alpha=algo.lr_alpha,
                            tau=optim.tau, max_grad_norm=optim.max_grad_norm)
@@ -278,7 +296,13 @@ _BUILDERS = {DETERMINISTIC: _deterministic, STOCHASTIC: _sac, ON_POLICY: _ppo}
 
 
 def make_algorithm(cfg: DictConfig, specs: EnvSpecs) -> Algorithm:
-    """The algorithm of ``cfg.algo`` over networks sized by ``specs`` (on ``cfg.device``)."""
+    """The algorithm of ``cfg.algo`` over networks sized by ``specs`` (on ``cfg.device``).
+
+    Also applies :func:`~fsc_torchrl.training.allocator.keep_freed_memory_for_reuse` to the
+    process (the updates' large temporaries are then reused instead of being page-faulted in
+    anew at every update).
+    """
+    keep_freed_memory_for_reuse()
     if cfg.algo.name not in ALGOS:
         raise ValueError(f"unknown algo {cfg.algo.name!r}; valid: {list(ALGOS)}")
     family = cfg.algo.get("family")

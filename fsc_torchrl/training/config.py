@@ -99,6 +99,12 @@ def validate_config(cfg: DictConfig) -> None:
         raise ValueError(f"fedg=on needs a deterministic-actor algo (td3, sd3, two_step_sd3, n_step_sd3, 2sd3); "
                          f"got algo={cfg.algo.name!r}")
     _positive_int(cfg.torch_threads, "torch_threads")
+    if cfg.threads is not None:
+        _positive_int(cfg.threads, "threads")
+    from .collection import resolve_mode, simulator_threads
+
+    mode = resolve_mode(col, on_policy=cfg.algo.family == ON_POLICY, torch_threads=int(cfg.torch_threads))
+    simulator_threads(cfg.threads, mode=mode, torch_threads=int(cfg.torch_threads))
 
 
 # -- resume ---------------------------------------------------------------------------------------

@@ -3,6 +3,7 @@ check) with the transforms the training code relies on, and its specs without a 
 
 Transforms (TorchRL's own):
 
+* ``StepTimer`` (training envs): ``sim_seconds``, the simulator's share of the run's time;
 * ``InitTracker``: ``is_init`` restarts the per-episode noise (pink, OU);
 * ``RewardSum`` / ``StepCounter``: ``episode_reward`` and ``step_count`` for the training logs;
 * the fluid-feature transform of the ``features`` group (``fsc_torchrl.features.make_features``);
@@ -79,8 +80,12 @@ def make_feature_transform(features_cfg: DictConfig, env_name: str, quality: Opt
     return make_features(kind, env_name, quality, **options)
 
 
-def _training_transforms(feature_transform, drop_field: bool) -> Compose:
+def _training_transforms(feature_transform, drop_field: bool, timed: bool) -> Compose:
     transforms = [InitTracker(), RewardSum(), StepCounter()]
+    if timed:  # first: it times the base env's step alone
+        from .collection import StepTimer
+
+        transforms.insert(0, StepTimer())
     if feature_transform is not None:
         transforms.append(feature_transform)
     if drop_field:
@@ -88,8 +93,12 @@ def _training_transforms(feature_transform, drop_field: bool) -> Compose:
     return Compose(*transforms)
 
 
-def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality: Optional[str] = None) -> TransformedEnv:
+def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality: Optional[str] = None,
+             timed: bool = False) -> TransformedEnv:
     """The env of run config ``cfg`` with the training transforms.
+
+    ``timed``: also write each step's simulator time (:class:`~.collection.StepTimer`, the
+    training env's ``sim_seconds``).
 
     ``quality`` evaluates at another env quality than the run's (paper Fig. 9): the features are
     still those of the training quality, so this works only for features that do not depend on
@@ -108,7 +117,7 @@ def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality
     features = make_feature_transform(cfg.features, env_name, train_quality)
     # drop_field: the feature transform already removes the field
     drop = FIELD_KEY in base.observation_spec.keys() and not cfg.features.get("drop_field", False)
-    env = TransformedEnv(base, _training_transforms(features, drop))
+    env = TransformedEnv(base, _training_transforms(features, drop, timed))
     try:
         env.observation_spec  # the feature transform checks the field's shape here
     except ValueError as err:

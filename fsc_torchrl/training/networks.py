@@ -17,23 +17,12 @@ from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 
+from ..modules.scaled_tanh import ScaledTanh
+
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 OBSERVATION_KEY = "observation"
 FEDG_OBSERVATION_KEY = "fedg_observation"
 ACTION_KEY = "action"
-
-
-class ScaledTanh(nn.Module):
-    """``low + (tanh(x) + 1) / 2 · (high - low)``: a deterministic action inside the spec's box
-    (``tanh · max_action`` of the reference for symmetric bounds)."""
-
-    def __init__(self, low: torch.Tensor, high: torch.Tensor):
-        super().__init__()
-        self.register_buffer("low", low.clone().float())
-        self.register_buffer("high", high.clone().float())
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.low + (torch.tanh(x) + 1.0) * 0.5 * (self.high - self.low)
 
 
 def _activation(net_cfg: DictConfig):
@@ -43,12 +32,15 @@ def _activation(net_cfg: DictConfig):
         raise ValueError(f"unknown network.activation {net_cfg.activation!r}; valid: {sorted(ACTIVATIONS)}") from None
 
 
-def mlp(in_features: int, out_features: int, net_cfg: DictConfig) -> MLP:
+def mlp(in_features: int, out_features: int, net_cfg: DictConfig, layer_norm: bool = False) -> MLP:
+    """``torchrl.modules.MLP`` with the config's hidden widths and activation; ``layer_norm``:
+    a LayerNorm after every hidden Linear (before its activation)."""
     hidden: Sequence[int] = list(net_cfg.hidden)
     if not hidden or any(int(h) != h or h < 1 for h in hidden):
         raise ValueError(f"network.hidden must be a non-empty list of positive widths, got {hidden!r}")
+    norm = dict(norm_class=nn.LayerNorm, norm_kwargs=[{"normalized_shape": int(h)} for h in hidden]) if layer_norm else {}
     return MLP(in_features=in_features, out_features=out_features, num_cells=[int(h) for h in hidden],
-               activation_class=_activation(net_cfg))
+               activation_class=_activation(net_cfg), **norm)
 
 
 def _bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
@@ -77,9 +69,11 @@ def make_actor(obs_dim: int, action_spec: TensorSpec, net_cfg: DictConfig, guide
 
 
 def make_qvalue(obs_dim: int, action_spec: TensorSpec, net_cfg: DictConfig, guide_bits: int = 0):
-    """Critic ``(observation, action) -> state_action_value``."""
+    """Critic ``(observation, action) -> state_action_value`` (``network.critic_layer_norm``:
+    LayerNorm in its hidden layers)."""
     key, width = _state_input(obs_dim, guide_bits)
-    critic = ValueOperator(mlp(width + action_spec.shape[-1], 1, net_cfg), in_keys=[key, ACTION_KEY])
+    critic = ValueOperator(mlp(width + action_spec.shape[-1], 1, net_cfg, bool(net_cfg.get("critic_layer_norm", False))),
+                           in_keys=[key, ACTION_KEY])
     return _with_guide_bit(critic, guide_bits)
 
 

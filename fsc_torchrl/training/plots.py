@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, Sequence
+from typing import Dict, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -25,10 +25,27 @@ def _pyplot():
     return plt
 
 
-def plot_learning_curve(run_dir, out_path, title: str = "") -> Path:
-    """Training episode returns and deterministic evaluation returns of one run vs frames."""
+BASELINE_STYLES = {"random": "0.35", "heuristic": "C2"}  #: line colours of the baselines
+
+
+def draw_baselines(ax, baselines: Optional[Mapping[str, dict]]) -> None:
+    """Horizontal lines (mean ± standard error bands) of the untrained baselines
+    (:func:`~fsc_torchrl.training.baselines.load_baselines`)."""
+    for name, entry in (baselines or {}).items():
+        color = BASELINE_STYLES.get(name, "C7")
+        mean, se = float(entry["mean"]), float(entry.get("se", 0.0))
+        ax.axhline(mean, color=color, ls="--", lw=1, label=f"{name} actions ({entry['episodes']} episodes)"
+                   if name == "random" else f"{name} ({entry['episodes']} episodes)")
+        if se > 0:
+            ax.axhspan(mean - se, mean + se, color=color, alpha=0.12, lw=0)
+
+
+def plot_learning_curve(run_dir, out_path, title: str = "", baselines: Optional[Mapping[str, dict]] = None) -> Path:
+    """Training episode returns and deterministic evaluation returns of one run vs frames, with
+    the untrained ``baselines`` (``{"random": {mean, se, episodes}, ...}``) as horizontal lines."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=FIGSIZE)
+    draw_baselines(ax, baselines)
     steps, values = read_scalar(run_dir, TRAIN_RETURN)
     if len(steps):
         ax.plot(steps, values, color="0.6", lw=1, label="training episodes")

@@ -2,9 +2,10 @@
 table columns (mean ± std), the estimation bias, a rollout GIF, optionally at another env
 quality than training (paper Fig. 9).
 
-Policies: ``trained`` (the checkpoint's actor, deterministic), ``heuristic`` (the task family's
-scripted controller, :mod:`fsc_torchrl.envs.heuristics`) and ``random`` (uniform actions).
-Baselines run on the checkpoint's env when one is given, else on ``env_name``.
+Policies: ``trained`` (the checkpoint's actor, deterministic), ``pretrained`` (the controller
+shipped for ``env_name``, :mod:`.controllers`), ``heuristic`` (the task family's scripted
+controller, :mod:`fsc_torchrl.envs.heuristics`) and ``random`` (uniform actions). Baselines run
+on the checkpoint's env when one is given, else on ``env_name``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_e
 from .evaluation import EvalResult, run_episodes
 from .tables import columns_for, jsonable, markdown_table, paper_metrics
 
-POLICIES = ("trained", "heuristic", "random")
+POLICIES = ("trained", "pretrained", "heuristic", "random")
+AGENT_POLICIES = ("trained", "pretrained")  #: policies that are networks (value estimate, specs)
 RESULTS_JSON, RESULTS_MD, VIDEO_FILE = "results.json", "results.md", "rollout.gif"
 
 
@@ -69,7 +71,16 @@ def build_setup(cfg: DictConfig) -> EvalSetup:
         raise ValueError(f"unknown policy {cfg.policy!r}; valid: {list(POLICIES)}")
     env_overrides = {k: v for k, v in OmegaConf.to_container(cfg.env, resolve=True).items() if v is not None}
     agent = None
-    if cfg.checkpoint is not None:
+    if cfg.policy == "pretrained":
+        if cfg.env_name is None:
+            from .controllers import available_controllers
+
+            raise ValueError(f"policy=pretrained needs env_name=<task>; shipped: {available_controllers()}")
+        from .controllers import load_controller
+
+        agent = load_controller(cfg.env_name, device=cfg.device)
+        run_cfg = agent.cfg
+    elif cfg.checkpoint is not None:
         from .agent import load_agent
 
         agent = load_agent(cfg.checkpoint, device=cfg.device)
@@ -88,12 +99,13 @@ def build_setup(cfg: DictConfig) -> EvalSetup:
     num_envs = min(int(cfg.num_envs), int(cfg.episodes))
     env = make_env(run_cfg, num_envs=num_envs, seed=int(cfg.seed), device=cfg.device, quality=quality)
     gamma = float(cfg.gamma if cfg.gamma is not None else run_cfg.optim.gamma)
-    if cfg.policy == "trained":
+    if cfg.policy in AGENT_POLICIES:
         specs = EnvSpecs.from_env(env, episode_length(run_cfg.env))
         if specs.observation_dim != agent.specs.observation_dim:
             raise ValueError(f"the checkpoint's networks read {agent.specs.observation_dim}-D observations but this "
                              f"env gives {specs.observation_dim}-D ones (features={run_cfg.features.kind})")
-        return EvalSetup(run_cfg, env, agent.policy, label=f"{run_cfg.algo.name} ({agent.frames} frames)",
+        prefix = "pretrained " if cfg.policy == "pretrained" else ""
+        return EvalSetup(run_cfg, env, agent.policy, label=f"{prefix}{run_cfg.algo.name} ({agent.frames} frames)",
                          q_fn=agent.algorithm.q_value, gamma=gamma, frames=agent.frames, checkpoint=str(agent.checkpoint))
     if cfg.policy == "heuristic":
         base = fluid_env(env)
@@ -110,20 +122,23 @@ def build_setup(cfg: DictConfig) -> EvalSetup:
                      checkpoint=None if agent is None else str(agent.checkpoint))
 
 
-def evaluate(cfg: DictConfig) -> dict:
-    """Run the evaluation of ``cfg``; write results.json, results.md and rollout.gif to
-    ``cfg.out_dir``; return the results."""
+def evaluate(cfg: DictConfig, write: bool = True) -> dict:
+    """Run the evaluation of ``cfg``; return the results and (``write``) write results.json,
+    results.md and rollout.gif to ``cfg.out_dir``."""
     torch.set_num_threads(int(cfg.torch_threads))
     torch.manual_seed(int(cfg.seed))  # the random policy draws from torch's global generator
     setup = build_setup(cfg)
     run_cfg = setup.run_cfg
     steps = int(run_cfg.env.max_steps)
-    render = int(cfg.video_width) if cfg.video and fluid_env(setup.env) is not None else None
+    render = int(cfg.video_width) if write and cfg.video and fluid_env(setup.env) is not None else None
     result = run_episodes(setup.env, setup.policy, int(cfg.episodes), max_steps=steps, gamma=setup.gamma,
                           q_fn=setup.q_fn, render_width=render, frame_every=int(cfg.video_every))
+    results = results_dict(cfg, setup, result)
+    if not write:
+        setup.env.close(raise_if_closed=False)
+        return results
     out_dir = Path(cfg.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = results_dict(cfg, setup, result)
     with open(out_dir / RESULTS_JSON, "w") as fh:
         json.dump(jsonable(results), fh, indent=2)
     (out_dir / RESULTS_MD).write_text(results_markdown(results))

@@ -17,8 +17,10 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, RandomSampler, ReplayBuffer
 
+from .collection import SIM_SECONDS_KEY
+
 #: entries of a collector batch kept out of the replay buffer (logging only), at every level
-NOT_STORED = ("metrics", "episode_reward", "step_count", "is_init")
+NOT_STORED = ("metrics", "episode_reward", "step_count", "is_init", SIM_SECONDS_KEY)
 
 
 def make_replay_buffer(replay_cfg: DictConfig, *, device="cpu", scratch_dir: Optional[Path] = None) -> ReplayBuffer:

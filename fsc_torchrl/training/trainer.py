@@ -1,7 +1,9 @@
 """The training loop of ``recipes/train.py``, top to bottom in :meth:`Trainer.run`.
 
-Per collector batch (``[num_envs, frames_per_batch / num_envs]`` from TorchRL's ``Collector``
-over the batched env; uniform random actions for the first ``init_random_frames``):
+Per collector batch (``[num_envs, frames_per_batch / num_envs]`` from TorchRL's collectors over
+the batched env, in this process or in a simulator process that collects the next batch while
+this one learns, see :mod:`.collection`; uniform random actions for the first
+``init_random_frames``):
 
 1. log the episodes that ended (return, length, last-step task metrics);
 2. off-policy: turn the batch into multi-step rows (:class:`~fsc_torchrl.data.NStepTransitionBuilder`)
@@ -32,14 +34,15 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
-from torchrl.collectors import Collector
-from torchrl.envs.utils import ExplorationType
 from torchrl.record.loggers import generate_exp_name
 
 from . import checkpoint as ckpt
 from .algorithms import Algorithm, make_algorithm
-from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, SUMMARY_FILE, validate_config
-from .environment import EnvSpecs, episode_length, is_gym_env, make_env
+from .baselines import load_baselines
+from .collection import (SIM_SECONDS_KEY, TrainingEnvFactory, copy_for_acting, make_collector, resolve_mode,
+                         session_seed, simulator_threads)
+from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, ON_POLICY, SUMMARY_FILE, validate_config
+from .environment import EnvSpecs, episode_length, is_gym_env, make_env, specs_from_config
 from .evaluation import EvalResult, run_episodes
 from .exploration import make_exploration
 from .interrupt import StopRequest
@@ -69,6 +72,12 @@ class Counters:
     wall_clock_s: float = 0.0
     last_eval_frames: int = 0
     last_checkpoint_frames: int = 0
+    # throughput once learning has started (evaluations and checkpoints excluded)
+    learning_frames: int = 0  #: frames of the batches collected after learning started
+    learning_updates: int = 0  #: updates run on them
+    learning_wall_s: float = 0.0  #: wall time they took (waiting for the batch + learning)
+    sim_s: float = 0.0  #: simulator time of every batch (the envs' ``sim_seconds``)
+    learn_s: float = 0.0  #: time spent in updates
 
 
 class Trainer:
@@ -88,10 +97,19 @@ class Trainer:
             raise FileExistsError(f"run_dir={str(self.run_dir)!r} already holds a run with checkpoints; continue it "
                                   f"with resume={self.run_dir} or choose another run_dir")
         torch.set_num_threads(int(cfg.torch_threads))
+        self.mode = resolve_mode(cfg.collector, on_policy=cfg.algo.family == ON_POLICY,
+                                 torch_threads=int(cfg.torch_threads))
+        self.sim_threads = simulator_threads(cfg.threads, mode=self.mode, torch_threads=int(cfg.torch_threads))
         if not is_gym_env(cfg.env):
             from ..sim import init_taichi
+            from ..sim.runtime import current_runtime
 
-            init_taichi(cfg.arch, cfg.threads, fast_compile=bool(cfg.fast_compile))
+            # async: this process only simulates the evaluation episodes, on the learner's cores
+            # (a process whose Taichi already runs, e.g. a notebook or a test session, keeps it)
+            local_threads = self.sim_threads
+            if self.mode == "async":
+                local_threads = None if current_runtime() is not None else int(cfg.torch_threads)
+            init_taichi(cfg.arch, local_threads, fast_compile=bool(cfg.fast_compile))
         self.run_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(cfg, self.run_dir / CONFIG_FILE, resolve=True)
         # first, so that a missing logging backend fails before the envs are built
@@ -100,10 +118,13 @@ class Trainer:
 
         col = cfg.collector
         self.episode_length = episode_length(cfg.env)
-        self.env = make_env(cfg, num_envs=col.num_envs, seed=int(cfg.seed), device=cfg.device)
+        # async: the simulator process builds the training env (TrainingEnvFactory)
+        self.env = (make_env(cfg, num_envs=col.num_envs, seed=int(cfg.seed), device=cfg.device, timed=True)
+                    if self.mode == "sync" else None)
         self.eval_env = make_env(cfg, num_envs=min(cfg.eval.num_envs, cfg.eval.episodes),
                                  seed=int(cfg.seed) + EVAL_SEED_OFFSET, device=cfg.device)
-        self.specs = EnvSpecs.from_env(self.env, self.episode_length)
+        self.specs = (EnvSpecs.from_env(self.env, self.episode_length) if self.env is not None
+                      else specs_from_config(cfg))
         self.algorithm: Algorithm = make_algorithm(cfg, self.specs)
         self._build_policy()
         self._build_replay()
@@ -120,23 +141,24 @@ class Trainer:
 
     # -- construction ---------------------------------------------------------------------------
     def _build_policy(self) -> None:
+        if self.cfg.fedg.enabled and not self.specs.has_subgoal_reward:
+            raise ValueError(f"fedg=on needs the env's subgoal_reward; env {self.cfg.env_name!r} has none")
+        self.policy, self.noise, self.selector = self._exploring(self.algorithm.policy, int(self.cfg.seed))
+
+    def _exploring(self, core, seed: int) -> tuple:
+        """``(policy, noise, selector)``: ``core`` with FEDG's guide selection (fedg=on) and the
+        exploration noise (deterministic actors; SAC and PPO explore by sampling) around it."""
         cfg = self.cfg
-        acting = self.algorithm.policy
-        self.selector = None
+        acting, selector, noise = core, None, None
         if cfg.fedg.enabled:
-            if not self.specs.has_subgoal_reward:
-                raise ValueError(f"fedg=on needs the env's subgoal_reward; env {cfg.env_name!r} has none")
             from ..modules import FEDGGuideSelector
 
-            self.selector = FEDGGuideSelector(acting, cfg.fedg.guide_prob, subgoal_atol=cfg.fedg.subgoal_atol,
-                                              seed=int(cfg.seed))
-            acting = self.selector
-        self.noise = None
+            selector = FEDGGuideSelector(acting, cfg.fedg.guide_prob, subgoal_atol=cfg.fedg.subgoal_atol, seed=seed)
+            acting = selector
         if self.algorithm.family == DETERMINISTIC:
-            self.noise = make_exploration(cfg.exploration, self.specs.action_spec, self.episode_length, seed=int(cfg.seed))
-            self.policy = TensorDictSequential(acting, self.noise)
-        else:  # SAC and PPO explore by sampling their stochastic policy
-            self.policy = acting
+            noise = make_exploration(cfg.exploration, self.specs.action_spec, self.episode_length, seed=seed)
+            acting = TensorDictSequential(acting, noise)
+        return acting, noise, selector
 
     def _build_replay(self) -> None:
         cfg = self.cfg
@@ -174,7 +196,7 @@ class Trainer:
             "noise": None if self.noise is None else self.noise.state_dict(),
             "generators": {k: g.get_state() for k, g in self._generators().items()},
             "rng": global_rng_state(),
-            "env_rng": env_rng_state(self.env),
+            "env_rng": None if self.env is None else env_rng_state(self.env),
             "config": OmegaConf.to_container(self.cfg, resolve=True),
         }
 
@@ -206,7 +228,8 @@ class Trainer:
             if rows is not None:
                 self._store(rows)
         set_global_rng_state(state["rng"])
-        set_env_rng_state(self.env, state["env_rng"])
+        if self.env is not None:
+            set_env_rng_state(self.env, state["env_rng"])
         self.checkpoint_path = path
         log.info("resumed %s at %d frames, %d updates", path, self.counters.frames, self.counters.updates)
 
@@ -254,12 +277,15 @@ class Trainer:
         # (SerialEnv.close adds its workers' threads back): re-apply ours before the heavy part
         torch.set_num_threads(int(self.cfg.torch_threads))
         if self.algorithm.on_policy:
+            start = time.perf_counter()
             out = self.algorithm.update_on_policy(batch)
             self.counters.updates = self.algorithm.num_updates
+            self.counters.learn_s += time.perf_counter() - start
             return out
         sums: Dict[str, float] = {}
         counts: Dict[str, int] = {}
         batch_size = int(self.cfg.optim.batch_size)
+        start = time.perf_counter()
         for _ in range(self._updates_due()):
             if stop.requested:
                 break
@@ -268,7 +294,13 @@ class Trainer:
             for k, v in out.items():
                 sums[k] = sums.get(k, 0.0) + v
                 counts[k] = counts.get(k, 0) + 1
+        self.counters.learn_s += time.perf_counter() - start
         return {k: sums[k] / counts[k] for k in sums}
+
+    @staticmethod
+    def _sim_seconds(batch: TensorDictBase) -> float:
+        key = ("next", SIM_SECONDS_KEY)
+        return float(batch.get(key).sum()) if key in batch.keys(True) else 0.0
 
     def evaluate(self) -> EvalResult:
         cfg = self.cfg
@@ -286,16 +318,23 @@ class Trainer:
     def _wall_clock(self) -> float:
         return self._session_wall + time.perf_counter() - self._session_start
 
-    def _collector(self) -> Collector:
-        col = self.cfg.collector
+    def _collector(self):
+        cfg, col = self.cfg, self.cfg.collector
         remaining = int(col.total_frames) - self.counters.frames
         random_frames = 0 if self.algorithm.on_policy else max(0, int(col.init_random_frames) - self.counters.frames)
         if self.algorithm.on_policy and col.init_random_frames:
-            log.info("algo=%s is on-policy: collector.init_random_frames=%d is ignored", self.cfg.algo.name,
+            log.info("algo=%s is on-policy: collector.init_random_frames=%d is ignored", cfg.algo.name,
                      col.init_random_frames)
-        return Collector(self.env, self.policy, frames_per_batch=int(col.frames_per_batch), total_frames=remaining,
-                         init_random_frames=random_frames or None, exploration_type=ExplorationType.RANDOM,
-                         auto_register_policy_transforms=False)  # InitTracker is already in the env
+        common = dict(frames_per_batch=int(col.frames_per_batch), total_frames=remaining, random_frames=random_frames)
+        if self.mode == "sync":
+            return make_collector(mode="sync", env=self.env, env_factory=None, policy=self.policy, **common)
+        # the simulator process acts with a copy of the policy; a resumed session draws new episodes
+        seed = session_seed(int(cfg.seed), self.counters.frames)
+        acting, core = copy_for_acting(self.algorithm.policy, lambda c: self._exploring(c, seed)[0])
+        factory = TrainingEnvFactory(OmegaConf.to_container(cfg, resolve=True), int(col.num_envs), seed,
+                                     self.sim_threads)
+        return make_collector(mode="async", env=None, env_factory=factory, policy=None, acting_policy=acting,
+                              acting_core=core, trained_policy=self.algorithm.policy, **common)
 
     def run(self) -> dict:
         """Train to ``collector.total_frames`` (or until a stop signal); return the summary."""
@@ -312,20 +351,27 @@ class Trainer:
                 bar = tqdm(total=total, initial=c.frames, unit="frame", disable=not cfg.progress_bar, dynamic_ncols=True,
                            desc=f"{cfg.algo.name} {cfg.env_name}")
                 batch_start = time.perf_counter()
+                learning_starts = int(cfg.optim.learning_starts)
                 try:
                     for batch in collector:
+                        learning = c.frames >= learning_starts or self.algorithm.on_policy
+                        updates_before = c.updates
                         c.frames += batch.numel()
                         c.batches += 1
                         session_frames += batch.numel()
+                        c.sim_s += self._sim_seconds(batch)
                         scalars = self._episode_stats(batch)
                         if self.builder is not None:
                             self._store(self.builder(storable_rows(batch)))
                         scalars.update(self._learn(batch, stop))
                         now = time.perf_counter()
+                        if learning:
+                            c.learning_frames += batch.numel()
+                            c.learning_updates += c.updates - updates_before
+                            c.learning_wall_s += now - batch_start
                         scalars.update({"train/fps": batch.numel() / max(now - batch_start, 1e-9),
                                         "train/updates": c.updates, "train/replay_size": self.replay_size(),
                                         "wall_clock_s": self._wall_clock()})
-                        batch_start = now
                         self.logger.log(scalars, c.frames)
                         if "train/episode_return" in scalars:
                             self.latest["train"] = scalars["train/episode_return"]
@@ -339,11 +385,13 @@ class Trainer:
                                         **{f"{k}_return": f"{v:.1f}" for k, v in self.latest.items()})
                         if self.on_batch is not None:
                             self.on_batch(self)
+                        batch_start = time.perf_counter()  # evaluations and checkpoints are not throughput
                         if stop.requested or c.frames >= total:
                             break
                 finally:
                     bar.close()
-                    collector.shutdown(close_env=False)  # the env's generators go into the last checkpoint
+                    # sync: the env's generators go into the last checkpoint; async: the worker closes its env
+                    collector.shutdown(close_env=self.mode == "async")
             interrupted = stop.requested
             if not interrupted:
                 if self.builder is not None:
@@ -359,10 +407,11 @@ class Trainer:
         with open(self.run_dir / SUMMARY_FILE, "w") as fh:
             json.dump(jsonable(summary), fh, indent=2)
         if cfg.plot:
-            plot_learning_curve(self.run_dir, self.run_dir / LEARNING_CURVE_FILE, title=f"{cfg.algo.name} on {cfg.env_name}")
+            plot_learning_curve(self.run_dir, self.run_dir / LEARNING_CURVE_FILE, title=f"{cfg.algo.name} on {cfg.env_name}",
+                                baselines=summary.get("baselines"))
         self.logger.close()
         for env in (self.env, self.eval_env):
-            if not env.is_closed:
+            if env is not None and not env.is_closed:
                 env.close(raise_if_closed=False)
         if interrupted:
             log.warning("stopped by %s at %d frames; continue with resume=%s", stop.signal_name, c.frames, self.run_dir)
@@ -379,7 +428,15 @@ class Trainer:
             "env_steps_per_s": round(c.frames / c.wall_clock_s, 2) if c.wall_clock_s > 0 else None,
             "session_env_steps_per_s": round(session_fps, 2),
             "interrupted": interrupted, "checkpoint": str(checkpoint_path), "run_dir": str(self.run_dir),
+            "collector_mode": self.mode,
+            "policy_lag_frames": int(cfg.collector.frames_per_batch) if self.mode == "async" else 0,
+            "frames_per_s": round(c.learning_frames / c.learning_wall_s, 2) if c.learning_wall_s > 0 else None,
+            "updates_per_s": round(c.learning_updates / c.learning_wall_s, 2) if c.learning_wall_s > 0 else None,
+            "sim_s": round(c.sim_s, 2), "learn_s": round(c.learn_s, 2),
         }
+        baselines = load_baselines(cfg.env_name, None if is_gym_env(cfg.env) else cfg.env.quality)
+        if baselines:
+            out["baselines"] = baselines
         if res is not None:
             out.update({
                 "eval_frames": c.last_eval_frames, "eval_episodes": res.episodes,

@@ -15,6 +15,8 @@ collector:
 network:
   hidden: [400, 300]
   activation: relu
+algo:
+  pretanh_penalty: 0.0       # the paper's actor loss (no pre-tanh penalty; the cpu presets use 0.01)
 target_samples: 50
 optim:
   batch_size: 256

@@ -1,0 +1,50 @@
+r"""Pre-tanh action penalty of deterministic actors (TD3 / SD3 family), and its diagnostics.
+
+A deterministic actor squashes its output ``u`` into the action box, ``a = tanh(u)`` (scaled).
+Its loss ``-Q(s, π(s))`` pushes ``u`` wherever the critic's action gradient points; with
+Adam every step has about the same size however small and noisy that gradient is, so where the
+critic barely tells actions apart (fluid tasks: an action moves the solids slowly) ``u`` drifts
+outwards and the actions saturate. Measured on squeeze_double_walls (TD3, cpu preset): the 95th
+percentile of ``|u|`` grew from 0.1 to 13 within 40k frames and 65% of the actions sat in a
+corner of the box, where ``d tanh/du ≈ 4e-11`` leaves the actor no gradient to come back (its
+return fell from 490 to 299). The penalty adds a restoring force:
+
+.. math::
+
+    \mathcal L_{actor} = -\overline{Q(s, π(s))} + λ\ \overline{|Q|}\ \overline{u^2}
+
+``\overline{|Q|}`` (detached) makes ``λ`` independent of the reward scale, as the Q
+normalisation of TD3+BC (Fujimoto & Gu 2021): the balance between ``-∂Q/∂u`` and ``2λu`` is
+the same whether returns are 1 or 1000. ``λ = 0`` is the plain actor loss.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+#: |u| above which a tanh action counts as saturated (|a| > 0.99 of its half-range)
+SATURATED_PRETANH = math.atanh(0.99)
+_EDGE = 1e-6
+
+
+def pretanh_from_action(action: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """``u = atanh(2 (a - low) / (high - low) - 1)``: the pre-squash output of a
+    :class:`~fsc_torchrl.modules.ScaledTanh` actor recovered from its action (networks the
+    lean path does not read; exact to float precision for unsaturated actions, clipped at the box
+    edge, where it no longer carries a gradient)."""
+    unit = 2.0 * (action - low) / (high - low) - 1.0
+    return torch.atanh(unit.clamp(-1.0 + _EDGE, 1.0 - _EDGE))
+
+
+def penalty(q: torch.Tensor, pretanh: torch.Tensor, coefficient: float) -> torch.Tensor:
+    """Per-sample ``λ · mean|Q| · mean_d(u_d²)`` (``q`` ``[*batch]``, ``pretanh`` ``[*batch, A]``);
+    add it to ``-q`` before reducing."""
+    return coefficient * q.detach().abs().mean() * pretanh.pow(2).mean(-1)
+
+
+def diagnostics(pretanh: torch.Tensor) -> dict:
+    """Scalars to watch a run by: mean ``|u|`` and the fraction of saturated action entries."""
+    u = pretanh.detach().abs()
+    return {"pretanh_abs": u.mean(), "saturated_fraction": (u > SATURATED_PRETANH).float().mean()}
