@@ -1,12 +1,12 @@
 # Train a controller on one benchmark task:
-#   python recipes/train.py                                   # the paper's method on scoop_balls (small, CPU, a few minutes)
+#   python recipes/train.py                                   # the paper's method on squeeze_double_walls (small, CPU, ~5 minutes)
 #   python recipes/train.py experiment=cpu/scoop_balls seed=1 # a longer CPU run (about 15 minutes)
 #   python recipes/train.py env=pendulum algo=td3 experiment=cpu/pendulum
 #   python recipes/train.py resume=outputs/train/scoop_balls/two_step_sd3/<timestamp>
 # Everything of a run goes to run_dir: config.yaml, logs/ (CSV), checkpoints/, summary.json,
 # learning_curve.png. Groups: env, algo, exploration, fedg, features, logger, experiment.
 defaults:
-  - env: scoop_balls          # conf/env/: a fsc_torchrl.envs.ENVS task, or pendulum (gym sanity task)
+  - env: squeeze_double_walls # conf/env/: a fsc_torchrl.envs.ENVS task, or pendulum (gym sanity task)
   - algo: two_step_sd3        # td3 | sd3 | two_step_sd3 | n_step_sd3 | 2sd3 | sac | ppo
   - exploration: pink         # pink | white | ou (deterministic actors only)
   - fedg: "off"              # "off" | on (needs the env's subgoal_reward); quoted: YAML reads a bare off as false
@@ -33,8 +33,8 @@ collector:
                               # updates (policy lag: one batch); auto = async for off-policy algos on >= 2 cores
   num_envs: 8                 # envs simulated together (one batched env)
   frames_per_batch: 400       # frames per collector batch (a multiple of num_envs)
-  total_frames: 8000          # training budget in env frames (a multiple of frames_per_batch)
-  init_random_frames: 2000    # uniform random actions first (off-policy warm-up; ignored by ppo)
+  total_frames: 40000         # training budget in env frames (a multiple of frames_per_batch)
+  init_random_frames: 4000    # uniform random actions first (off-policy warm-up; ignored by ppo)
 
 network:
   hidden: [128, 128]          # hidden layers of actors and critics (paper: [400, 300])
@@ -59,12 +59,12 @@ replay:
   scratch_dir: null           # disk: where the memmap files live; null: <run_dir>/replay
 
 eval:
-  every_frames: 4000          # deterministic evaluation every this many frames (and at the end)
+  every_frames: 10000         # deterministic evaluation every this many frames (and at the end)
   episodes: 8                 # episodes per evaluation
   num_envs: 8                 # envs of the separate eval env (episodes run in rounds of num_envs)
 
 checkpoint:
-  every_frames: 4000          # also on SIGINT/SIGTERM and at the end
+  every_frames: 10000         # also on SIGINT/SIGTERM and at the end
   keep: 2                     # newest checkpoints kept
   checksum: true              # sha256 of every file (false: sizes only)
 

@@ -12,12 +12,13 @@ from fsc_torchrl.objectives.action_penalty import SATURATED_PRETANH, diagnostics
 from test_fast_updates import ACT, HIGH, LOW, OBS, TOL, networks, rows
 
 
-def _loss(kind, coefficient, fast=True):
+def _loss(kind, coefficient, fast=True, limit=0.0):
     actor, critic = networks("relu")
+    options = dict(bounds=(LOW, HIGH), pretanh_penalty=coefficient, pretanh_limit=limit, fast_path=fast)
     if kind == "td3":
-        loss = FastTD3Loss(actor, critic, bounds=(LOW, HIGH), pretanh_penalty=coefficient, fast_path=fast)
+        loss = FastTD3Loss(actor, critic, **options)
     else:
-        loss = SD3Loss(actor, critic, bounds=(LOW, HIGH), num_samples=3, pretanh_penalty=coefficient, fast_path=fast)
+        loss = SD3Loss(actor, critic, num_samples=3, **options)
     loss.make_value_estimator(gamma=0.9)
     return loss
 
@@ -27,6 +28,8 @@ def test_penalty_formula_and_diagnostics():
     u = torch.tensor([[1.0, 2.0], [0.0, 4.0]])
     # lambda * mean|Q| * mean_d(u^2): 0.1 * 2 * [2.5, 8]
     assert torch.allclose(penalty(q, u, 0.1), torch.tensor([0.5, 1.6]))
+    # with a free range |u| <= 1.5: only the excess counts, 0.1 * 2 * [0.25 / 2, 6.25 / 2]
+    assert torch.allclose(penalty(q, u, 0.1, limit=1.5), torch.tensor([0.025, 0.625]))
     d = diagnostics(u)
     assert d["pretanh_abs"] == pytest.approx(7 / 4) and d["saturated_fraction"] == pytest.approx(0.25)  # only |4| > 2.65
     a = LOW + (torch.tanh(torch.tensor([0.3, -1.2])) + 1) / 2 * (HIGH - LOW)
@@ -64,8 +67,8 @@ def test_penalty_adds_exactly_its_term_on_both_paths(kind):
 def test_a_saturated_actor_is_pulled_back_only_with_the_penalty(kind):
     batch = rows(levels=1)
     out_bias = {}
-    for coefficient in (0.0, 0.01):
-        loss = _loss(kind, coefficient)
+    for coefficient, limit in ((0.0, 0.0), (0.01, 0.0), (0.1, SATURATED_PRETANH)):
+        loss = _loss(kind, coefficient, limit=limit)
         bias = dict(loss.actor_network_params.items(True, True))[("module", "0", "4", "bias")]  # last Linear
         with torch.no_grad():
             bias.fill_(12.0)  # tanh(12) is 1 in float32: every action on the box's upper edge
@@ -74,4 +77,10 @@ def test_a_saturated_actor_is_pulled_back_only_with_the_penalty(kind):
         (grad,) = torch.autograd.grad(value, [bias])
         out_bias[coefficient] = grad
     assert out_bias[0.0].abs().max() == 0  # the plain loss: no gradient at all
-    assert (out_bias[0.01] > 0).all()  # gradient descent lowers the bias, back into the box
+    assert (out_bias[0.01] > 0).all() and (out_bias[0.1] > 0).all()  # descent lowers the bias, back into the box
+
+
+def test_actions_inside_the_free_range_cost_nothing():
+    batch = rows(levels=1)
+    free, plain = _loss("sd3", 0.1, limit=50.0), _loss("sd3", 0.0)
+    assert free.actor_loss(batch)[0].item() == pytest.approx(plain.actor_loss(batch)[0].item(), rel=1e-6)

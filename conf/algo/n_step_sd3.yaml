@@ -5,7 +5,8 @@ policy_delay: 1
 beta: 10.0
 policy_noise: 0.2
 noise_clip: 0.5
-pretanh_penalty: 0.01      # λ of the actor's pre-tanh penalty λ·mean|Q|·mean(u²) (0: off; fsc_torchrl.objectives.action_penalty)
+pretanh_penalty: 0.1       # λ of the actor's pre-tanh penalty λ·mean|Q|·mean(max(|u| - limit, 0)²) (0: off)
+pretanh_limit: 2.6467      # atanh(0.99): actions up to 99% of the range are free (fsc_torchrl.objectives.action_penalty)
 importance_sampling: false
 loss_function: l2
 num_steps: 3              # the paper's B_3-step

@@ -5,6 +5,7 @@ family: deterministic     # deterministic actor + additive exploration noise
 policy_delay: 2           # actor (and target) update every 2 critic updates
 policy_noise: 0.2         # target policy smoothing noise (std, action units)
 noise_clip: 0.5
-pretanh_penalty: 0.01      # λ of the actor's pre-tanh penalty λ·mean|Q|·mean(u²) (0: off; fsc_torchrl.objectives.action_penalty)
+pretanh_penalty: 0.1       # λ of the actor's pre-tanh penalty λ·mean|Q|·mean(max(|u| - limit, 0)²) (0: off)
+pretanh_limit: 2.6467      # atanh(0.99): actions up to 99% of the range are free (fsc_torchrl.objectives.action_penalty)
 loss_function: l2         # MSE(Q1, y) + MSE(Q2, y), as the reference
 num_steps: 1              # levels per replay row (1: plain transitions)

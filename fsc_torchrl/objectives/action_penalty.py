@@ -7,15 +7,19 @@ critic barely tells actions apart (fluid tasks: an action moves the solids slowl
 outwards and the actions saturate. Measured on squeeze_double_walls (TD3, cpu preset): the 95th
 percentile of ``|u|`` grew from 0.1 to 13 within 40k frames and 65% of the actions sat in a
 corner of the box, where ``d tanh/du ≈ 4e-11`` leaves the actor no gradient to come back (its
-return fell from 490 to 299). The penalty adds a restoring force:
+return fell from 490 to 299). The penalty adds a restoring force beyond a free range ``|u| <= u_0`` (``limit``):
 
 .. math::
 
-    \mathcal L_{actor} = -\overline{Q(s, π(s))} + λ\ \overline{|Q|}\ \overline{u^2}
+    \mathcal L_{actor} = -\overline{Q(s, π(s))} + λ\ \overline{|Q|}\ \overline{\max(|u| - u_0, 0)^2}
 
 ``\overline{|Q|}`` (detached) makes ``λ`` independent of the reward scale, as the Q
-normalisation of TD3+BC (Fujimoto & Gu 2021): the balance between ``-∂Q/∂u`` and ``2λu`` is
-the same whether returns are 1 or 1000. ``λ = 0`` is the plain actor loss.
+normalisation of TD3+BC (Fujimoto & Gu 2021): the balance between ``-∂Q/∂u`` and the restoring
+gradient is the same whether returns are 1 or 1000. With ``u_0 = atanh(0.99)`` (the training
+configs) actions up to 99% of the half-range cost nothing, so bang-bang controls stay reachable,
+and the penalty only keeps ``u`` out of the flat tail of tanh where no gradient is left;
+``u_0 = 0`` is a plain quadratic penalty on ``u`` (it also pulls interior actions towards the
+centre). ``λ = 0`` is the plain actor loss.
 """
 
 from __future__ import annotations
@@ -38,10 +42,11 @@ def pretanh_from_action(action: torch.Tensor, low: torch.Tensor, high: torch.Ten
     return torch.atanh(unit.clamp(-1.0 + _EDGE, 1.0 - _EDGE))
 
 
-def penalty(q: torch.Tensor, pretanh: torch.Tensor, coefficient: float) -> torch.Tensor:
-    """Per-sample ``λ · mean|Q| · mean_d(u_d²)`` (``q`` ``[*batch]``, ``pretanh`` ``[*batch, A]``);
-    add it to ``-q`` before reducing."""
-    return coefficient * q.detach().abs().mean() * pretanh.pow(2).mean(-1)
+def penalty(q: torch.Tensor, pretanh: torch.Tensor, coefficient: float, limit: float = 0.0) -> torch.Tensor:
+    """Per-sample ``λ · mean|Q| · mean_d(max(|u_d| - limit, 0)²)`` (``q`` ``[*batch]``,
+    ``pretanh`` ``[*batch, A]``); add it to ``-q`` before reducing."""
+    excess = (pretanh.abs() - limit).clamp_min(0.0) if limit > 0 else pretanh
+    return coefficient * q.detach().abs().mean() * excess.pow(2).mean(-1)
 
 
 def diagnostics(pretanh: torch.Tensor) -> dict:

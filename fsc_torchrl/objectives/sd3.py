@@ -156,9 +156,10 @@ class SD3Loss(LossModule):
             can be switched at any time; :attr:`fast_path_active` tells which path runs.
         pretanh_penalty: ``λ >= 0`` of the pre-tanh action penalty
             (:mod:`~fsc_torchrl.objectives.action_penalty`): each actor's loss gains
-            ``λ · mean|Q_i| · mean(u_i²)``. Default 0 (the plain SD3 actor loss). ``u`` is the
-            input of the actor's final ``ScaledTanh`` on the lean path, else recovered from the
-            action with ``atanh``.
+            ``λ · mean|Q_i| · mean(max(|u_i| - pretanh_limit, 0)²)``. Default 0 (the plain SD3
+            actor loss). ``u`` is the input of the actor's final ``ScaledTanh`` on the lean
+            path, else recovered from the action with ``atanh``.
+        pretanh_limit: ``|u|`` below which the penalty is zero. Default 0 (quadratic in ``u``).
 
     Calling the loss returns ``loss_actor`` and ``loss_qvalue`` (plus diagnostics) and writes
     the TD error to the ``priority`` key; :meth:`value_loss` and :meth:`actor_loss` can be called
@@ -233,9 +234,12 @@ class SD3Loss(LossModule):
         use_prioritized_weights: str | bool = "auto",
         fast_path: bool = True,
         pretanh_penalty: float = 0.0,
+        pretanh_limit: float = 0.0,
     ) -> None:
         if not pretanh_penalty >= 0:
             raise ValueError(f"pretanh_penalty must be >= 0, got {pretanh_penalty!r}")
+        if not pretanh_limit >= 0:
+            raise ValueError(f"pretanh_limit must be >= 0, got {pretanh_limit!r}")
         if int(num_samples) != num_samples or num_samples < 1:
             raise ValueError(f"num_samples must be an integer >= 1, got {num_samples!r}")
         if not beta >= 0:  # also rejects nan
@@ -282,6 +286,7 @@ class SD3Loss(LossModule):
         self.noise_clip = float(noise_clip)
         self.importance_sampling = bool(importance_sampling)
         self.pretanh_penalty = float(pretanh_penalty)
+        self.pretanh_limit = float(pretanh_limit)
         self.loss_function = loss_function
         low, high = _action_bounds(action_spec, bounds, self.tensor_keys.action)
         device = next(iter(self.parameters()), torch.empty(0)).device
@@ -531,12 +536,12 @@ class SD3Loss(LossModule):
     # -- losses -----------------------------------------------------------------------------
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         """``-Σ_i Q_i(s, π_i(s))``: each actor ascends its own critic (critics are detached);
-        plus the pre-tanh penalty ``Σ_i λ·mean|Q_i|·mean(u_i²)`` if ``pretanh_penalty > 0``."""
+        plus the pre-tanh penalty (``pretanh_penalty > 0``, see the class docstring)."""
         weights = self._maybe_get_priority_weight(tensordict)
         _, q, pre = self._actions_and_own_q(tensordict, detach_critic=True, pretanh=True)
         per_sample = -q
         if self.pretanh_penalty > 0:
-            per_sample = per_sample + torch.stack([penalty(q_i, u_i, self.pretanh_penalty)
+            per_sample = per_sample + torch.stack([penalty(q_i, u_i, self.pretanh_penalty, self.pretanh_limit)
                                                    for q_i, u_i in zip(q.unbind(0), pre.unbind(0))])
         loss_actor = self._reduce_loss(per_sample.sum(0), tensordict=tensordict, weights=weights)
         return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre)}

@@ -27,16 +27,20 @@ class FastTD3Loss(TD3Loss):
             same name can be switched at any time; :attr:`fast_path_active` tells which path runs.
         pretanh_penalty: ``λ >= 0`` of the pre-tanh action penalty
             (:mod:`~fsc_torchrl.objectives.action_penalty`): the actor loss gains
-            ``λ · mean|Q_1| · mean(u²)``. Default 0 (TD3Loss's actor loss).
+            ``λ · mean|Q_1| · mean(max(|u| - pretanh_limit, 0)²)``. Default 0 (TD3Loss's actor loss).
+        pretanh_limit: ``|u|`` below which the penalty is zero. Default 0 (quadratic in ``u``).
         **kwargs: as :class:`~torchrl.objectives.TD3Loss`.
     """
 
     def __init__(self, actor_network, qvalue_network, *, fast_path: bool = True, pretanh_penalty: float = 0.0,
-                 **kwargs) -> None:
+                 pretanh_limit: float = 0.0, **kwargs) -> None:
         if not pretanh_penalty >= 0:
             raise ValueError(f"pretanh_penalty must be >= 0, got {pretanh_penalty!r}")
+        if not pretanh_limit >= 0:
+            raise ValueError(f"pretanh_limit must be >= 0, got {pretanh_limit!r}")
         super().__init__(actor_network, qvalue_network, **kwargs)
         self.pretanh_penalty = float(pretanh_penalty)
+        self.pretanh_limit = float(pretanh_limit)
         self.fast_path = bool(fast_path)
         self._fast_actor = StackedMLP.from_module(self.actor_network)
         self._fast_critic = StackedMLP.from_module(self.qvalue_network)
@@ -79,7 +83,7 @@ class FastTD3Loss(TD3Loss):
         pre = pre.view(*batch, -1)
         per_sample = -q_first
         if self.pretanh_penalty > 0:
-            per_sample = per_sample + penalty(q_first, pre, self.pretanh_penalty)
+            per_sample = per_sample + penalty(q_first, pre, self.pretanh_penalty, self.pretanh_limit)
         loss_actor = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
         return loss_actor, {"state_action_value_actor": torch.cat([q_first.detach().unsqueeze(0), q_others]),
                             **diagnostics(pre)}
@@ -96,7 +100,7 @@ class FastTD3Loss(TD3Loss):
         q = self._vmap_qvalue_network00(critic_td, self._cached_detach_qvalue_network_params).get(
             self.tensor_keys.state_action_value).squeeze(-1)
         pre = pretanh_from_action(action, self.min_action, self.max_action)
-        loss_actor = self._reduce_loss(-q[0] + penalty(q[0], pre, self.pretanh_penalty), tensordict=tensordict,
+        loss_actor = self._reduce_loss(-q[0] + penalty(q[0], pre, self.pretanh_penalty, self.pretanh_limit), tensordict=tensordict,
                                        weights=weights)
         return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre)}
 

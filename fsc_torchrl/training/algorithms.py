@@ -242,6 +242,12 @@ class ProximalPolicyOptimization(Algorithm):
 
 
 # -- builders ---------------------------------------------------------------------------------------
+def _pretanh(algo_cfg: DictConfig) -> dict:
+    """The pre-tanh penalty options of an algo config (absent: off)."""
+    return {"pretanh_penalty": float(algo_cfg.get("pretanh_penalty", 0.0)),
+            "pretanh_limit": float(algo_cfg.get("pretanh_limit", 0.0))}
+
+
 def _deterministic(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
     algo, net, optim = cfg.algo, cfg.network, cfg.optim
     actor = make_actor(specs.observation_dim, specs.action_spec, net, guide_bits)
@@ -249,13 +255,13 @@ def _deterministic(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorit
     if algo.name == "td3":
         loss = FastTD3Loss(actor, critic, action_spec=specs.action_spec, policy_noise=algo.policy_noise,
                            noise_clip=algo.noise_clip, loss_function=algo.loss_function,
-                           pretanh_penalty=algo.get("pretanh_penalty", 0.0))
+                           **_pretanh(algo))
         policy = actor  # TD3Loss keeps the actor's own parameters (no stacking)
     else:
         common = dict(action_spec=specs.action_spec, num_samples=cfg.target_samples, beta=algo.beta,
                       policy_noise=algo.policy_noise, noise_clip=algo.noise_clip,
                       importance_sampling=algo.importance_sampling, loss_function=algo.loss_function,
-                      pretanh_penalty=algo.get("pretanh_penalty", 0.0))
+                      **_pretanh(algo))
         if algo.name == "sd3":
             loss = SD3Loss(actor, critic, **common)
         else:

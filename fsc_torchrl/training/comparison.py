@@ -2,7 +2,10 @@
 in their seed), plot mean ± std convergence curves per env and tabulate final results.
 
 A run is a ``run_dir`` of ``recipes/train.py``: its ``config.yaml`` names the method, its
-``summary.json`` holds the final evaluation, its CSV logs the curve.
+``summary.json`` holds the final evaluation, its CSV logs the curve, and an optional
+``evaluation/results.json`` (``recipes/evaluate.py checkpoint=<run_dir> out_dir=<run_dir>/evaluation``,
+more episodes than training's evaluations) gives the pooled column, where the untrained
+baselines of :mod:`.baselines` (same protocol) appear too.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from typing import Dict, Iterable, List, Sequence
 import numpy as np
 from omegaconf import OmegaConf
 
+from .baselines import load_baselines
 from .config import CONFIG_FILE, SUMMARY_FILE
 from .plots import EVAL_RETURN, plot_convergence
 from .tables import columns_for, jsonable, markdown_table
@@ -26,6 +30,9 @@ log = logging.getLogger(__name__)
 
 #: config values that make a method (seed excluded)
 DEFAULT_GROUP_BY = ("algo.name", "exploration.kind", "features.kind", "fedg.enabled")
+#: a run's evaluation on many episodes (recipes/evaluate.py ... out_dir=<run_dir>/evaluation)
+EVALUATION_RESULTS = Path("evaluation") / "results.json"
+POOLED = "Return, pooled episodes (mean ± s.e.)"
 
 
 @dataclass
@@ -35,6 +42,8 @@ class Run:
     method: str
     seed: int
     summary: dict
+    quality: str | None = None
+    evaluation: dict | None = None  #: recipes/evaluate.py's results.json of the run, if any
 
 
 def expand_runs(patterns: Iterable[str]) -> List[Path]:
@@ -75,8 +84,19 @@ def load_runs(run_dirs: Sequence[Path], group_by: Sequence[str] = DEFAULT_GROUP_
         values = {key: OmegaConf.select(cfg, key) for key in group_by}
         loaded.append((path, cfg, values, summary))
     varying = [k for k in group_by if len({str(v[k]) for _, _, v, _ in loaded}) > 1]
-    return [Run(path, cfg.env_name, _method_label(values, varying), int(cfg.seed), summary)
-            for path, cfg, values, summary in loaded]
+    runs = []
+    for path, cfg, values, summary in loaded:
+        evaluation = path / EVALUATION_RESULTS
+        runs.append(Run(path, cfg.env_name, _method_label(values, varying), int(cfg.seed), summary,
+                        quality=OmegaConf.select(cfg, "env.quality"),
+                        evaluation=json.loads(evaluation.read_text()) if evaluation.is_file() else None))
+    return runs
+
+
+def _pooled(returns: List[float]) -> dict:
+    """Mean ± standard error of episode returns pooled over seeds."""
+    values = np.asarray(returns, dtype=float)
+    return {"mean": float(values.mean()), "std": float(values.std() / np.sqrt(len(values))), "episodes": len(values)}
 
 
 def _over_seeds(values: List[float]) -> dict:
@@ -100,6 +120,9 @@ def comparison(runs: Sequence[Run]) -> Dict[str, Dict[str, dict]]:
             for column, _ in columns_for(env):
                 columns[column] = _over_seeds([r.summary.get("paper_metrics", {}).get(column, {}).get("mean") for r in done])
             columns["Q bias"] = _over_seeds([r.summary.get("q_bias") for r in done])
+            evaluated = [r for r in entry["runs"] if r.evaluation]
+            if evaluated:
+                columns[POOLED] = _pooled([x for r in evaluated for x in r.evaluation["per_episode"]["return"]])
             out[env][method] = {
                 "seeds": sorted(r.seed for r in entry["runs"]),
                 "frames": sorted({r.summary.get("frames") for r in done}),
@@ -117,15 +140,25 @@ def write_report(runs: Sequence[Run], out_dir, metric: str = EVAL_RETURN) -> dic
     lines = ["# Comparison of training runs", "",
              "Mean ± std over seeds of each method's final deterministic evaluation "
              "(paper columns: the mean over evaluation episodes of each seed).", ""]
-    plots = {}
+    plots, baselines = {}, {}
     for env, methods in table.items():
+        quality = next((r.quality for r in runs if r.env == env), None)
+        baselines[env] = load_baselines(env, quality)
         groups = {method: entry["run_dirs"] for method, entry in methods.items()}
-        png = plot_convergence(groups, out_dir / f"convergence_{env}.png", name=metric, title=env)
+        png = plot_convergence(groups, out_dir / f"convergence_{env}.png", name=metric, title=env,
+                               baselines=baselines[env] if metric == EVAL_RETURN else None)
         plots[env] = str(png)
         rows = [(f"{method} (seeds {','.join(map(str, entry['seeds']))})", entry["columns"]) for method, entry in methods.items()]
-        lines += [f"## {env}", "", f"![convergence]({png.name})", "", markdown_table(rows), ""]
+        for name, entry in baselines[env].items():
+            rows.append((f"{name} ({entry['episodes']} episodes)",
+                         {POOLED: {"mean": entry["mean"], "std": entry["se"]}}))
+        episodes = sorted({len(r.evaluation["per_episode"]["return"]) for r in runs if r.env == env and r.evaluation})
+        note = (f"Pooled column: every episode of each seed's evaluation ({'/'.join(map(str, episodes))} episodes "
+                f"per seed, recipes/evaluate.py) and the baselines' episodes, same protocol (eval seed 12345)."
+                if episodes else "")
+        lines += [f"## {env}", "", f"![convergence]({png.name})", "", markdown_table(rows), "", note, ""]
     (out_dir / "comparison.md").write_text("\n".join(lines))
-    result = {"metric": metric, "plots": plots, "table": table}
+    result = {"metric": metric, "plots": plots, "table": table, "baselines": baselines}
     with open(out_dir / "comparison.json", "w") as fh:
         json.dump(jsonable(result), fh, indent=2)
     return result

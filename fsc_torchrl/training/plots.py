@@ -81,10 +81,13 @@ def mean_curve(run_dirs: Sequence, name: str = EVAL_RETURN, points: int = CURVE_
     return grid, stacked.mean(0), stacked.std(0), len(curves)
 
 
-def plot_convergence(groups: Dict[str, Sequence], out_path, name: str = EVAL_RETURN, title: str = "") -> Path:
-    """One line per method (``label -> run dirs``, e.g. the seeds of a method), mean ± std."""
+def plot_convergence(groups: Dict[str, Sequence], out_path, name: str = EVAL_RETURN, title: str = "",
+                     baselines: Optional[Mapping[str, dict]] = None) -> Path:
+    """One line per method (``label -> run dirs``, e.g. the seeds of a method), mean ± std, and
+    the untrained ``baselines`` as horizontal lines."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=FIGSIZE)
+    draw_baselines(ax, baselines)
     for i, (label, dirs) in enumerate(groups.items()):
         frames, mean, std, n = mean_curve(dirs, name)
         if not n:

@@ -110,6 +110,7 @@ class DeterministicReference(ReferenceUpdate):
         self.beta = None if self.td3 else float(loss.beta)
         self.operator = getattr(loss, "operator", "max")
         self.pretanh_penalty = float(getattr(loss, "pretanh_penalty", 0.0))
+        self.pretanh_limit = float(getattr(loss, "pretanh_limit", 0.0))
         if not self.td3 and loss.importance_sampling:
             raise ValueError("the reference has no importance sampling")
         if algorithm.max_grad_norm is not None or loss.loss_function != "l2":
@@ -216,7 +217,8 @@ class DeterministicReference(ReferenceUpdate):
                 q = critic(torch.cat([state, actor[-1](u)], -1)).squeeze(-1)
                 actor_loss = actor_loss - q.mean()
                 if self.pretanh_penalty > 0:
-                    actor_loss = actor_loss + self.pretanh_penalty * q.detach().abs().mean() * u.pow(2).mean()
+                    excess = (u.abs() - self.pretanh_limit).clamp_min(0.0) if self.pretanh_limit > 0 else u
+                    actor_loss = actor_loss + self.pretanh_penalty * q.detach().abs().mean() * excess.pow(2).mean()
             _adam_step(self.actor_opt, actor_loss)
             for critic in self.critics:
                 critic.requires_grad_(True)

@@ -1,0 +1,6 @@
+# @package _global_
+# scoop_target_balls at the CPU-results budget (500k frames; settings in cpu_500k/_common.yaml, cpu/_common.yaml).
+#   python recipes/train.py experiment=cpu_500k/scoop_target_balls algo=two_step_sd3 seed=0
+defaults:
+  - /experiment/cpu_500k/_common
+  - override /env: scoop_target_balls
