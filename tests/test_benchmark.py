@@ -164,6 +164,44 @@ def test_benchmark_recipe_times_an_update_against_plain_pytorch(tmp_path, algo):
     assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["update.json"]  # nothing else written
 
 
+def test_benchmark_recipe_times_a_ppo_minibatch_step_against_plain_pytorch(tmp_path):
+    # PPO's update: one minibatch gradient step of update_on_policy (algo.minibatch_size rows)
+    proc = _benchmark(tmp_path, "update=ppo", "experiment=cpu/scoop_balls", "updates=2", "out=update.json")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    written = json.loads((tmp_path / "update.json").read_text())
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == written
+    assert UPDATE_KEYS <= set(written)
+    assert written["update"] == "ppo" and written["updates"] == 2 and written["torch_threads"] == 1
+    assert written["obs_dim"] == 58 and written["action_dim"] == 3 and written["hidden"] == [128, 128]
+    assert written["batch_size"] == 64 and written["num_steps"] == 0  # conf/algo/ppo.yaml minibatch_size
+    assert written["ratio"] == pytest.approx(written["ms_per_update"] / written["plain_ms_per_update"], rel=1e-2)
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["update.json"]
+
+
+def test_ppo_benchmark_rows_are_what_the_collector_and_gae_write():
+    import torch
+
+    from fsc_torchrl.training import compose_config, make_algorithm, specs_from_config
+    from fsc_torchrl.training.update_benchmark import _minibatches, on_policy_rows
+
+    cfg = compose_config(["experiment=cpu/scoop_balls", "algo=ppo", "network.hidden=[16,16]"])
+    specs = specs_from_config(cfg)
+    algorithm = make_algorithm(cfg, specs)
+    rows = on_policy_rows(algorithm, specs.observation_dim, num_rows=200)
+    keys = algorithm.loss.tensor_keys
+    assert rows.batch_size == (200,)
+    for key in ("observation", "action", "loc", "scale", keys.sample_log_prob, keys.advantage, keys.value_target,
+                ("next", "observation"), ("next", "reward"), ("next", "terminated")):
+        assert key in rows.keys(True), key
+    # the stored log-probability is the policy's at the stored action
+    dist = algorithm.policy.get_dist(rows.select("observation"))
+    torch.testing.assert_close(dist.log_prob(rows["action"]), rows[keys.sample_log_prob], rtol=1e-5, atol=1e-5)
+    minibatches = _minibatches(rows, 64, 5, torch.Generator().manual_seed(0))
+    assert [len(b) for b in minibatches] == [64] * 5
+    first_epoch = torch.cat([b["observation"] for b in minibatches[:3]])
+    assert len(torch.unique(first_epoch, dim=0)) == 192  # without replacement within a pass
+
+
 @pytest.mark.parametrize("args, message", [
     (["update=dqn", "experiment=cpu/scoop_balls"], "unknown update='dqn'"),
     (["update=td3", "experiment=cpu/nowhere"], "unknown experiment='cpu/nowhere'"),

@@ -321,3 +321,129 @@ def test_fast_path_and_shared_actor_survive_a_dtype_move():
     assert weight.dtype == torch.float64
     assert weight.data_ptr() == loss.actor_network_params["module", "0", "0", "weight"].data_ptr()
     copy.deepcopy(loss)  # the cached leaves do not break copying
+
+
+# -- PPO: FastClipPPOLoss against ClipPPOLoss, one minibatch step against plain PyTorch -------------
+PPO_VARIANTS = {
+    "preset": [],  # normalize_advantage, l2 critic, critic_coeff 0.5, no entropy bonus, max_grad_norm 0.5
+    "entropy_smooth_l1": ["algo.entropy_coeff=0.01", "algo.loss_critic_type=smooth_l1", "algo.normalize_advantage=false",
+                          "algo.critic_coeff=1.0"],
+}
+
+
+def ppo_setup(*overrides, num_rows=256):
+    """A PPO algorithm (hidden 32-24) and on-policy rows its policy drew, with GAE advantages."""
+    from fsc_torchrl.training.update_benchmark import on_policy_rows
+
+    cfg = compose_config(["experiment=cpu/scoop_balls", "algo=ppo", "network.hidden=[32,24]", *overrides])
+    specs = specs_from_config(cfg)
+    torch.manual_seed(0)
+    algorithm = make_algorithm(cfg, specs)
+    return cfg, specs, algorithm, on_policy_rows(algorithm, specs.observation_dim, num_rows=num_rows)
+
+
+def torchrl_clip_ppo(fast, **kwargs):
+    from torchrl.objectives import ClipPPOLoss
+
+    options = dict(clip_epsilon=float(fast.clip_epsilon), entropy_bonus=fast.entropy_bonus,
+                   entropy_coeff=float(fast.entropy_coeff), critic_coeff=float(fast.critic_coeff),
+                   loss_critic_type=fast.loss_critic_type, normalize_advantage=fast.normalize_advantage, **kwargs)
+    reference = ClipPPOLoss(copy.deepcopy(fast.actor_network), copy.deepcopy(fast.critic_network), **options)
+    reference.load_state_dict(fast.state_dict())
+    return reference
+
+
+def ppo_outputs(loss, td, seed=5):
+    torch.manual_seed(seed)
+    out = loss(td.clone())
+    total = out["loss_objective"] + out["loss_critic"]
+    if "loss_entropy" in out.keys():
+        total = total + out["loss_entropy"]
+    loss.zero_grad(set_to_none=True)
+    total.backward()
+    grads = {k: p.grad.clone() for k, p in loss.named_parameters() if p.grad is not None}
+    loss.zero_grad(set_to_none=True)
+    return out.detach(), grads
+
+
+@pytest.mark.parametrize("variant", sorted(PPO_VARIANTS))
+@pytest.mark.parametrize("clip_value", [None, 0.2])
+def test_fast_clip_ppo_matches_torchrl_clip_ppo(variant, clip_value):
+    from torchrl.objectives import ClipPPOLoss
+
+    from fsc_torchrl.objectives import FastClipPPOLoss
+
+    _, _, algorithm, rows = ppo_setup(*PPO_VARIANTS[variant])
+    fast = algorithm.loss
+    assert isinstance(fast, FastClipPPOLoss) and fast.fast_path_active
+    if clip_value is not None:  # the loss option (not in the algo config): value clipping against the stored state_value
+        fast = FastClipPPOLoss(fast.actor_network, fast.critic_network, clip_value=clip_value,
+                               clip_epsilon=float(fast.clip_epsilon), entropy_bonus=fast.entropy_bonus,
+                               entropy_coeff=float(fast.entropy_coeff), critic_coeff=float(fast.critic_coeff),
+                               loss_critic_type=fast.loss_critic_type, normalize_advantage=fast.normalize_advantage)
+        assert fast.fast_path_active
+    with torch.no_grad():  # the policy moved since it drew the actions: ratios on both sides of the clip range
+        for p in fast.actor_network_params.values(True, True):
+            p.add_(0.2 * torch.randn_like(p))
+    reference = torchrl_clip_ppo(fast, clip_value=clip_value)
+    assert type(reference) is ClipPPOLoss and reference.state_dict().keys() == fast.state_dict().keys()
+    for td in (rows[:64], rows[:64].reshape(4, 16)):  # a minibatch, and a [B, T] batch
+        (ours, grads_ours), (theirs, grads_theirs) = ppo_outputs(fast, td), ppo_outputs(reference, td)
+        assert set(ours.keys()) == set(theirs.keys()) >= {"loss_objective", "loss_critic", "clip_fraction", "ESS",
+                                                         "kl_approx", "max_ratio", "mean_ratio", "explained_variance"}
+        assert ("loss_entropy" in ours.keys()) == fast.entropy_bonus
+        assert ("value_clip_fraction" in ours.keys()) == (clip_value is not None)
+        for key in theirs.keys():
+            torch.testing.assert_close(ours[key], theirs[key], **TOL, msg=key)
+        assert 0.0 < float(ours["clip_fraction"]) < 1.0  # the clipped and the unclipped branch both ran
+        # every weight and bias of both networks: 3 Linear layers x 2 x 2
+        assert grads_ours.keys() == grads_theirs.keys() and len(grads_ours) == 12
+        for key in grads_ours:
+            torch.testing.assert_close(grads_ours[key], grads_theirs[key], **TOL, msg=key)
+
+
+def test_fast_clip_ppo_falls_back_to_torchrl():
+    _, _, algorithm, rows = ppo_setup()
+    fast = algorithm.loss
+    td = rows[:64]
+    reference = torchrl_clip_ppo(fast)
+    lean, _ = ppo_outputs(fast, td)
+    fast.fast_path = False
+    assert not fast.fast_path_active
+    generic, _ = ppo_outputs(fast, td)
+    theirs, _ = ppo_outputs(reference, td)
+    for key in theirs.keys():
+        torch.testing.assert_close(generic[key], theirs[key], **TOL, msg=key)
+        torch.testing.assert_close(lean[key], theirs[key], **TOL, msg=key)
+    fast.fast_path = True
+    # no advantage in the input: the value estimator runs inside the loss, TorchRL's code
+    fast.make_value_estimator(gamma=0.99, lmbda=0.95)
+    reference.make_value_estimator(gamma=0.99, lmbda=0.95)
+    raw = td.exclude("advantage", "value_target", "state_value", ("next", "state_value"))
+    ours, theirs = ppo_outputs(fast, raw), ppo_outputs(reference, raw)
+    for key in theirs[0].keys():
+        torch.testing.assert_close(ours[0][key], theirs[0][key], **TOL, msg=key)
+
+
+@pytest.mark.parametrize("variant", sorted(PPO_VARIANTS))
+def test_ppo_update_matches_the_plain_pytorch_reference(variant):
+    from fsc_torchrl.training.update_benchmark import _minibatches
+
+    cfg, specs, algorithm, rows = ppo_setup(*PPO_VARIANTS[variant], num_rows=512)
+    reference = make_reference_update(algorithm)
+    batches = _minibatches(rows, algorithm.minibatch_size, 6, torch.Generator().manual_seed(1))
+    for step, batch in enumerate(batches):
+        torch.manual_seed(100 + step)
+        logged = algorithm.update(batch)
+        torch.manual_seed(100 + step)
+        reference.update(reference.batch_from_rows(batch))
+    assert set(logged) == {"loss/objective", "loss/critic"} and algorithm.num_updates == 6
+    ours = {f"{name}.{'.'.join(key)}": value for name in ("actor_network_params", "critic_network_params")
+            for key, value in getattr(algorithm.loss, name).items(True, True)}
+    theirs = reference.parameters_by_name()
+    assert len(theirs) == 12 and set(theirs) <= set(ours)
+    for name, value in theirs.items():
+        torch.testing.assert_close(ours[name].detach(), value, rtol=1e-5, atol=1e-5, msg=name)
+    _, _, fresh, _ = ppo_setup(*PPO_VARIANTS[variant], num_rows=8)
+    start = make_reference_update(fresh).parameters_by_name()
+    assert any(not torch.allclose(start[n], theirs[n]) for n in theirs)  # the updates did move the weights

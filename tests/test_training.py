@@ -325,3 +325,44 @@ def test_shipped_baselines_cover_every_2d_task():
         assert {"random", "heuristic"} <= set(entry), name
         for value in entry.values():
             assert value["episodes"] >= 32 and value["se"] == pytest.approx(value["std"] / value["episodes"] ** 0.5)
+
+
+def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeypatch):
+    from fsc_torchrl.training import comparison
+
+    runs = []
+    for seed in (0, 1):
+        run_dir = tmp_path / f"seed{seed}"
+        train(tiny(run_dir, "algo=td3", "collector.total_frames=200", f"seed={seed}"))
+        (run_dir / "evaluation").mkdir()
+        returns = [1.0, 3.0] if seed == 0 else [5.0, 7.0]
+        (run_dir / "evaluation" / "results.json").write_text(json.dumps({"per_episode": {"return": returns}}))
+        runs.append(run_dir)
+    monkeypatch.setattr(comparison, "load_baselines",
+                        lambda env, quality: {"random": {"mean": -1.0, "std": 2.0, "se": 0.5, "episodes": 16}})
+    report = comparison.write_report(comparison.load_runs(runs), tmp_path / "report")
+    pooled = report["table"]["pendulum"]["td3"]["columns"][comparison.POOLED]
+    assert pooled["mean"] == pytest.approx(4.0) and pooled["episodes"] == 4
+    assert pooled["std"] == pytest.approx(torch.tensor([1.0, 3.0, 5.0, 7.0]).std(unbiased=False).item() / 2)
+    text = (tmp_path / "report" / "comparison.md").read_text()
+    assert "| random (16 episodes) |" in text and "-1.00 ± 0.50" in text.replace("−", "-")
+
+
+def test_shipped_controllers_load_and_beat_random_actions():
+    """Every controller in the package rebuilds from its file and, over two episodes, scores above
+    the random-actions baseline of its task (a broken or untrained file would not)."""
+    from fsc_torchrl.sim import init_taichi
+    from fsc_torchrl.training import run_episodes
+    from fsc_torchrl.training.baselines import load_baselines
+    from fsc_torchrl.training.controllers import available_controllers, load_controller
+    from fsc_torchrl.training.environment import make_env
+
+    names = available_controllers()
+    assert "squeeze_double_walls" in names
+    init_taichi("cpu")
+    for name in names:
+        agent = load_controller(name)
+        env = make_env(agent.cfg, num_envs=2, seed=777)
+        result = run_episodes(env, agent.policy, 2, max_steps=int(agent.cfg.env.max_steps))
+        env.close()
+        assert result.returns.mean() > load_baselines(name, agent.cfg.env.quality)["random"]["mean"], name

@@ -1,11 +1,13 @@
-"""Losses: SD3 (softmax double-Q with twin actors), the paper's multi-step SD3, TorchRL's TD3 and
-SAC with the lean MLP forward pass (:mod:`.stacked_mlp`), and a fused soft target update."""
+"""Losses: SD3 (softmax double-Q with twin actors), the paper's multi-step SD3, TorchRL's TD3,
+SAC and clipped PPO with the lean MLP forward pass (:mod:`.stacked_mlp`), and a fused soft target
+update."""
 
 from .multistep_sd3 import TwoStepSD3Loss
+from .ppo import FastClipPPOLoss
 from .sac import FastSACLoss
 from .sd3 import SD3Loss, TwinActorPolicy
 from .soft_update import ForeachSoftUpdate
 from .stacked_mlp import StackedMLP
 from .td3 import FastTD3Loss
 
-__all__ = ["FastSACLoss", "FastTD3Loss", "ForeachSoftUpdate", "SD3Loss", "StackedMLP", "TwinActorPolicy", "TwoStepSD3Loss"]
+__all__ = ["FastClipPPOLoss", "FastSACLoss", "FastTD3Loss", "ForeachSoftUpdate", "SD3Loss", "StackedMLP", "TwinActorPolicy", "TwoStepSD3Loss"]

@@ -28,7 +28,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from ..objectives import FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SD3Loss, TwinActorPolicy, TwoStepSD3Loss
+from ..objectives import FastClipPPOLoss, FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SD3Loss, TwinActorPolicy, TwoStepSD3Loss
 from .allocator import keep_freed_memory_for_reuse
 from .config import ALGOS, DETERMINISTIC, ON_POLICY, STOCHASTIC
 from .environment import EnvSpecs
@@ -193,8 +193,13 @@ class SoftActorCritic(ReplayAlgorithm):
 
 
 class ProximalPolicyOptimization(Algorithm):
-    """PPO with TorchRL's ClipPPOLoss and GAE, as sota-implementations/ppo: each collector
-    batch gets fresh advantages, ``epochs`` passes in shuffled minibatches, and is dropped."""
+    """PPO with TorchRL's ClipPPOLoss (:class:`~fsc_torchrl.objectives.FastClipPPOLoss`, its lean
+    forward) and GAE, as sota-implementations/ppo: each collector batch gets fresh advantages,
+    ``epochs`` passes in shuffled minibatches, and is dropped.
+
+    Its :meth:`update` is one minibatch gradient step of :meth:`update_on_policy` (what
+    ``recipes/benchmark.py update=ppo`` times against plain PyTorch).
+    """
 
     family = ON_POLICY
 
@@ -211,8 +216,27 @@ class ProximalPolicyOptimization(Algorithm):
             {"params": list(loss.critic_network_params.values(True, True)), "lr": lr_critic},
         ], lr=lr_actor)}
 
+    def update(self, minibatch: TensorDictBase) -> Dict[str, float]:
+        """One gradient step on one minibatch of :meth:`update_on_policy`: the loss forward
+        (clipped surrogate on the stored action and ``sample_log_prob``, the critic against the
+        stored ``value_target``, the entropy bonus if any), one backward of their sum,
+        gradients clipped to ``max_grad_norm``, one Adam step.
+
+        ``minibatch``: ``[minibatch_size]`` rows of a collector batch as the collector wrote
+        them (``observation``, ``action``, ``loc``, ``scale``, the log-probability, ``next``)
+        with the advantage and value target GAE wrote for the epoch. Returns the two losses.
+        """
+        out = self.loss(minibatch)
+        total = out["loss_objective"] + out["loss_critic"]
+        if "loss_entropy" in out.keys():
+            total = total + out["loss_entropy"]
+        _step(self.optimizers["ppo"], total, self.max_grad_norm)
+        self.num_updates += 1
+        return {"loss/objective": out["loss_objective"].item(), "loss/critic": out["loss_critic"].item()}
+
     def update_on_policy(self, batch: TensorDictBase) -> Dict[str, float]:
-        """``epochs`` passes over one collector batch ``[num_envs, T]``."""
+        """``epochs`` passes over one collector batch ``[num_envs, T]``: fresh GAE advantages
+        per pass, then one :meth:`update` per shuffled minibatch."""
         from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 
         sums: Dict[str, float] = {}
@@ -226,13 +250,10 @@ class ProximalPolicyOptimization(Algorithm):
             buffer.empty()
             buffer.extend(batch.reshape(-1))
             for minibatch in buffer:
-                out = self.loss(minibatch)
-                total = out["loss_objective"] + out["loss_critic"] + out.get("loss_entropy", torch.zeros(()))
-                _step(self.optimizers["ppo"], total, self.max_grad_norm)
-                self.num_updates += 1
+                out = self.update(minibatch)
                 count += 1
-                for key in ("loss_objective", "loss_critic"):
-                    sums[f"loss/{key[5:]}"] = sums.get(f"loss/{key[5:]}", 0.0) + out[key].item()
+                for key, value in out.items():
+                    sums[key] = sums.get(key, 0.0) + value
         return {k: v / max(count, 1) for k, v in sums.items()}
 
     def q_value(self, td: TensorDictBase) -> torch.Tensor:
@@ -288,9 +309,10 @@ def _ppo(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
     algo, net, optim = cfg.algo, cfg.network, cfg.optim
     actor = make_stochastic_actor(specs.observation_dim, specs.action_spec, net, return_log_prob=True)
     critic = make_state_value(specs.observation_dim, net)
-    loss = ClipPPOLoss(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_bonus=algo.entropy_coeff > 0,
-                       entropy_coeff=algo.entropy_coeff, critic_coeff=algo.critic_coeff,
-                       loss_critic_type=algo.loss_critic_type, normalize_advantage=algo.normalize_advantage)
+    # TorchRL's ClipPPOLoss with the lean forward pass (same keys, state dict and math)
+    loss = FastClipPPOLoss(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_bonus=algo.entropy_coeff > 0,
+                           entropy_coeff=algo.entropy_coeff, critic_coeff=algo.critic_coeff,
+                           loss_critic_type=algo.loss_critic_type, normalize_advantage=algo.normalize_advantage)
     advantage = GAE(gamma=optim.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False)
     max_norm = algo.max_grad_norm if optim.max_grad_norm is None else optim.max_grad_norm
     return ProximalPolicyOptimization(loss, advantage, actor, epochs=algo.epochs, minibatch_size=algo.minibatch_size,

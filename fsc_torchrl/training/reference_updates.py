@@ -27,7 +27,7 @@ from tensordict import TensorDictBase
 from torch import nn
 
 from ..data.multistep import next_level_key, TRANSITION_VALID_KEY
-from .algorithms import Algorithm, DeterministicActorCritic, SoftActorCritic
+from .algorithms import Algorithm, DeterministicActorCritic, ProximalPolicyOptimization, SoftActorCritic
 
 Batch = Dict[str, object]
 
@@ -314,10 +314,93 @@ class SACReference(ReferenceUpdate):
                 **_stacked("target_qvalue_network_params", self.target_critics, self._critic_names)}
 
 
+class PPOReference(ReferenceUpdate):
+    """One minibatch step of PPO as TorchRL's ClipPPOLoss computes it (see
+    :meth:`ProximalPolicyOptimization.update`): TanhNormal actor (``NormalParamExtractor``
+    head), the clipped surrogate on the log-probability of the stored action against the
+    stored ``sample_log_prob``, the advantage standardised over the minibatch
+    (``normalize_advantage``), the critic's distance to the stored value target times
+    ``critic_coeff`` (``loss_critic_type``), the Monte-Carlo entropy bonus if
+    ``entropy_coeff > 0`` (one reparameterised draw per row, as TorchRL's ``_get_entropy`` for
+    a TanhNormal), one backward, the gradients of both networks clipped together to
+    ``max_grad_norm``, one ``Adam`` with the actor's and the critic's learning rates.
+
+    The advantages and value targets are inputs (GAE ran once per epoch over the collector
+    batch, before the minibatches), as is the stored behaviour log-probability.
+    """
+
+    def __init__(self, algorithm: ProximalPolicyOptimization) -> None:
+        loss = algorithm.loss
+        if (loss.clip_value is not None or loss.delay_actor or loss.advantage_norm is not None
+                or loss.max_importance_ratio is not None or getattr(loss, "_asymmetric_clip", False)
+                or loss.normalize_advantage_exclude_dims or loss._entropy_coeff_map is not None):
+            raise ValueError("the reference implements ClipPPOLoss without clip_value, delay_actor, advantage_norm, "
+                             "max_importance_ratio, asymmetric clipping or per-head entropy coefficients")
+        head, sampler = loss.actor_network.module
+        self.distribution_class = sampler.distribution_class
+        self.distribution_kwargs = dict(sampler.distribution_kwargs)
+        self.state_key = head.in_keys[0]
+        if list(loss.critic_network.in_keys) != [self.state_key]:
+            raise ValueError("the reference needs actor and critic reading one state entry")
+        self.keys = loss.tensor_keys
+        self.clip_epsilon = float(loss.clip_epsilon)
+        self.normalize_advantage = bool(loss.normalize_advantage)
+        self.entropy_coeff = float(loss.entropy_coeff) if loss.entropy_bonus else None
+        self.samples_mc_entropy = int(loss.samples_mc_entropy)
+        self.critic_coeff = float(loss.critic_coeff) if loss._has_critic else None  # None: no critic loss
+        self.loss_critic_type = loss.loss_critic_type
+        self.max_grad_norm = algorithm.max_grad_norm
+        self.actor = plain_network(head, loss.actor_network_params.get(("module", "0")))
+        self.critic = plain_network(loss.critic_network, loss.critic_network_params)
+        groups = algorithm.optimizers["ppo"].param_groups
+        self.optimizer = torch.optim.Adam([{"params": list(self.actor.parameters()), "lr": groups[0]["lr"]},
+                                           {"params": list(self.critic.parameters()), "lr": groups[1]["lr"]}])
+        self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
+        self._actor_names = [".".join(k) for k, v in loss.actor_network_params.items(True, True)
+                             if isinstance(v, nn.Parameter)]
+        self._critic_names = _param_names(loss.critic_network_params)
+
+    def batch_from_rows(self, rows: TensorDictBase) -> Batch:
+        flat = lambda x: x.reshape(x.shape[0], -1)  # noqa: E731
+        return {"state": flat(rows.get(self.state_key)), "action": flat(rows.get(self.keys.action)),
+                "log_prob": rows.get(self.keys.sample_log_prob).reshape(-1),
+                "advantage": rows.get(self.keys.advantage).reshape(-1, 1),
+                "value_target": rows.get(self.keys.value_target).reshape(-1, 1)}
+
+    def update(self, batch: Batch) -> None:
+        advantage = batch["advantage"]
+        if self.normalize_advantage and advantage.numel() > 1:
+            advantage = (advantage - advantage.mean()) / advantage.std().clamp_min(torch.finfo(torch.float).resolution)
+        loc, scale = self.actor(batch["state"])
+        dist = self.distribution_class(loc, scale, **self.distribution_kwargs)
+        log_weight = (dist.log_prob(batch["action"]) - batch["log_prob"]).unsqueeze(-1)  # log(pi / pi_old)
+        clipped = log_weight.clamp(math.log1p(-self.clip_epsilon), math.log1p(self.clip_epsilon))
+        loss = -torch.minimum(log_weight.exp() * advantage, clipped.exp() * advantage).mean()
+        if self.entropy_coeff is not None:  # no closed form for a TanhNormal: -E[log pi] from reparameterised draws
+            _, draws_log_prob = dist.rsample_and_log_prob((self.samples_mc_entropy,))
+            loss = loss + self.entropy_coeff * draws_log_prob.mean(0).mean()
+        if self.critic_coeff is not None:
+            distance = {"l2": nn.functional.mse_loss, "l1": nn.functional.l1_loss,
+                        "smooth_l1": nn.functional.smooth_l1_loss}[self.loss_critic_type]
+            loss = loss + self.critic_coeff * distance(batch["value_target"], self.critic(batch["state"]))
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.max_grad_norm is not None:
+            nn.utils.clip_grad_norm_(self._params, self.max_grad_norm)
+        self.optimizer.step()
+
+    def parameters_by_name(self) -> Dict[str, torch.Tensor]:
+        actor = {f"actor_network_params.{n}": p.detach() for n, p in zip(self._actor_names, self.actor.parameters())}
+        critic = {f"critic_network_params.{n}": p.detach() for n, p in zip(self._critic_names, self.critic.parameters())}
+        return {**actor, **critic}
+
+
 def make_reference_update(algorithm: Algorithm) -> ReferenceUpdate:
     """The plain-PyTorch update of ``algorithm``, starting from its current weights."""
     if isinstance(algorithm, DeterministicActorCritic):
         return DeterministicReference(algorithm)
     if isinstance(algorithm, SoftActorCritic):
         return SACReference(algorithm)
+    if isinstance(algorithm, ProximalPolicyOptimization):
+        return PPOReference(algorithm)
     raise ValueError(f"no plain-PyTorch reference for algo {algorithm.name!r}")

@@ -5,7 +5,19 @@ No simulator runs: the algorithm is built by :func:`~fsc_torchrl.training.make_a
 preset's specs (:func:`~fsc_torchrl.training.specs_from_config`), and the replay rows are random
 rows of the preset's shapes, made by :class:`~fsc_torchrl.data.NStepTransitionBuilder` from a
 random collector batch (terminations, truncations and invalid levels included) with the algo's
-``num_steps`` levels. Our update and the plain reference
+``num_steps`` levels.
+
+PPO has no replay: its update is one minibatch gradient step of
+:meth:`~fsc_torchrl.training.algorithms.ProximalPolicyOptimization.update_on_policy` (loss forward,
+backward, gradient clipping, Adam step on ``algo.minibatch_size`` rows;
+:meth:`ProximalPolicyOptimization.update`). Its rows (:func:`on_policy_rows`) are a random
+collector batch of the preset's shapes on which the algorithm's own policy drew the actions and
+wrote ``loc``, ``scale`` and the log-probability, as the collector does, and GAE wrote the
+advantages and value targets, as ``update_on_policy`` does once per epoch; the minibatches are
+consecutive slices of a random permutation of the rows (sampling without replacement). GAE
+itself is not timed (it runs once per epoch, not per minibatch).
+
+Our update and the plain reference
 (:mod:`~fsc_torchrl.training.reference_updates`) are timed alternately in the same process (A B A
 B ...), each on the same sampled batch, so that a shared machine's load affects both alike.
 """
@@ -27,8 +39,8 @@ from .config import ALGOS, compose_config, conf_dir
 from .environment import specs_from_config
 from .reference_updates import make_reference_update
 
-#: algos whose update the benchmark times (PPO has no replay update)
-UPDATE_ALGOS = tuple(a for a in ALGOS if a != "ppo")
+#: algos whose update the benchmark times (PPO: one minibatch step, see the module docstring)
+UPDATE_ALGOS = tuple(ALGOS)
 #: rows in the random replay pool (sampled batches are drawn from it)
 POOL_ROWS = 4096
 #: the random collector batch: envs, termination probability per step, truncation period
@@ -88,6 +100,40 @@ def random_rows(cfg: DictConfig, observation_dim: int, action_spec, num_steps: i
     return torch.cat(rows)[:num_rows]
 
 
+def on_policy_rows(algorithm, observation_dim: int, *, seed: int = 0, num_rows: int = POOL_ROWS) -> TensorDictBase:
+    """``[N]`` rows of a random ``[POOL_ENVS, T]`` collector batch for PPO: random observations,
+    rewards, terminations and periodic truncations; actions, ``loc``, ``scale`` and the
+    log-probability drawn by ``algorithm.policy`` (exploration RANDOM, as the collector);
+    ``advantage``, ``value_target`` and ``state_value`` written by ``algorithm.advantage``
+    (GAE), flattened in collector order."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    g = torch.Generator().manual_seed(seed)
+    steps = -(-num_rows // POOL_ENVS)
+    shape = (POOL_ENVS, steps)
+    terminated = torch.rand(*shape, 1, generator=g) < TERMINATION_PROB
+    truncated = ((torch.arange(steps) + 1) % TRUNCATION_PERIOD == 0).expand(*shape).unsqueeze(-1) & ~terminated
+    observations = torch.randn(POOL_ENVS, steps + 1, observation_dim, generator=g)
+    batch = TensorDict({
+        "observation": observations[:, :-1],
+        "next": {"observation": observations[:, 1:], "reward": torch.randn(*shape, 1, generator=g),
+                 "done": terminated | truncated, "terminated": terminated, "truncated": truncated},
+    }, list(shape), names=[None, "time"])
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        algorithm.policy(batch)
+        algorithm.advantage(batch)
+    return batch.reshape(-1)[:num_rows]
+
+
+def _minibatches(rows: TensorDictBase, size: int, count: int, generator: torch.Generator) -> list:
+    """``count`` minibatches of ``size`` rows: consecutive slices of random permutations."""
+    out = []
+    while len(out) < count:
+        order = torch.randperm(len(rows), generator=generator)
+        out.extend(rows[order[i:i + size]] for i in range(0, len(rows) - size + 1, size))
+    return out[:count]
+
+
 def _timed(fn) -> float:
     start = time.perf_counter()
     fn()
@@ -106,10 +152,16 @@ def benchmark_update(algo: str, preset: str, updates: int, *, seed: int = 0,
     # after the specs: building a gym env (Pendulum) changes torch's thread count
     torch.set_num_threads(int(cfg.torch_threads))
     reference = make_reference_update(algorithm)
-    rows = random_rows(cfg, specs.observation_dim, specs.action_spec, algorithm.num_steps, seed=seed)
-    batch_size = int(cfg.optim.batch_size)
     g = torch.Generator().manual_seed(seed + 1)
-    batches = [rows[torch.randint(len(rows), (batch_size,), generator=g)] for _ in range(min(updates + warmup, 64))]
+    count = min(updates + warmup, 64)
+    if algorithm.on_policy:
+        rows = on_policy_rows(algorithm, specs.observation_dim, seed=seed)
+        batch_size = algorithm.minibatch_size
+        batches = _minibatches(rows, batch_size, count, g)
+    else:
+        rows = random_rows(cfg, specs.observation_dim, specs.action_spec, algorithm.num_steps, seed=seed)
+        batch_size = int(cfg.optim.batch_size)
+        batches = [rows[torch.randint(len(rows), (batch_size,), generator=g)] for _ in range(count)]
     plain_batches = [reference.batch_from_rows(b) for b in batches]
     ours, plain = [], []
     for i in range(warmup + updates):
