@@ -348,21 +348,45 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
     assert "| random (16 episodes) |" in text and "-1.00 ± 0.50" in text.replace("−", "-")
 
 
-def test_shipped_controllers_load_and_beat_random_actions():
-    """Every controller in the package rebuilds from its file and, over two episodes, scores above
-    the random-actions baseline of its task (a broken or untrained file would not)."""
+SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls")
+
+
+def test_shipped_controllers_rebuild_and_act_on_their_task():
+    """Every controller in the package rebuilds from its file for the task it is named after and
+    acts inside the action box of that task's env."""
+    from fsc_torchrl.sim import init_taichi
+    from fsc_torchrl.training.controllers import available_controllers, load_controller
+    from fsc_torchrl.training.environment import make_env
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    assert set(SHIPPED_CONTROLLERS) <= set(available_controllers())
+    init_taichi("cpu")
+    for name in available_controllers():
+        agent = load_controller(name)
+        assert agent.cfg.env_name == name
+        env = make_env(agent.cfg, num_envs=1, seed=5)
+        with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+            action = agent.policy(env.reset())["action"]
+        env.close()
+        assert action.shape == env.action_spec.shape and torch.isfinite(action).all(), name
+        assert env.action_spec.is_in(action), name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SHIPPED_CONTROLLERS)
+def test_shipped_controller_beats_random_actions(name):
+    """Over 8 fresh episodes a shipped controller scores above the random-actions baseline of its
+    task by more than that baseline's standard error (an untrained or broken file would not)."""
     from fsc_torchrl.sim import init_taichi
     from fsc_torchrl.training import run_episodes
     from fsc_torchrl.training.baselines import load_baselines
-    from fsc_torchrl.training.controllers import available_controllers, load_controller
+    from fsc_torchrl.training.controllers import load_controller
     from fsc_torchrl.training.environment import make_env
 
-    names = available_controllers()
-    assert "squeeze_double_walls" in names
     init_taichi("cpu")
-    for name in names:
-        agent = load_controller(name)
-        env = make_env(agent.cfg, num_envs=2, seed=777)
-        result = run_episodes(env, agent.policy, 2, max_steps=int(agent.cfg.env.max_steps))
-        env.close()
-        assert result.returns.mean() > load_baselines(name, agent.cfg.env.quality)["random"]["mean"], name
+    agent = load_controller(name)
+    env = make_env(agent.cfg, num_envs=8, seed=777)
+    result = run_episodes(env, agent.policy, 8, max_steps=int(agent.cfg.env.max_steps))
+    env.close()
+    random_actions = load_baselines(name, agent.cfg.env.quality)["random"]
+    assert result.returns.mean() > random_actions["mean"] + random_actions["se"], (name, result.returns)
