@@ -211,6 +211,28 @@ def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
     assert list(steps) == list(range(100, 801, 100))  # one entry per batch, none lost or repeated
 
 
+def test_a_run_dir_takes_one_trainer_at_a_time(tmp_path):
+    """A second trainer on a run_dir in use (the same command started twice, or a resume of a
+    run still going) is refused before it writes anything; the lock goes with the run's end."""
+    from fsc_torchrl.training.run_lock import LOCK_FILE, RunDirInUse, RunDirLock
+
+    run_dir = tmp_path / "run"
+    first = Trainer(tiny(run_dir))
+    logs_before = sorted(p.relative_to(run_dir) for p in run_dir.rglob("*"))
+    with pytest.raises(RunDirInUse, match=f"in use by another training process \\(pid {os.getpid()}\\)"):
+        Trainer(tiny(run_dir))
+    assert sorted(p.relative_to(run_dir) for p in run_dir.rglob("*")) == logs_before  # nothing written
+    summary = first.run()
+    steps, _ = read_scalar(run_dir, "train/updates")
+    assert list(steps) == list(range(100, 601, 100))
+    assert sum(1 for _ in open(run_dir / "logs" / "scalars" / "train" / "updates.csv")) == 6  # one row per batch
+    RunDirLock(run_dir).release()  # released by the end of run()
+    resumed = train(resume_config(tiny(run_dir, f"resume={run_dir}", "collector.total_frames=800"),
+                                  ["collector.total_frames=800"]))
+    assert summary["frames"] == 600 and resumed["frames"] == 800
+    assert (run_dir / LOCK_FILE).is_file()
+
+
 def test_truncated_checkpoint_is_detected_and_the_previous_one_kept(tmp_path, caplog):
     run_dir = tmp_path / "run"
     train(tiny(run_dir, "collector.total_frames=400", "algo=td3"))

@@ -38,6 +38,7 @@ from torchrl.record.loggers import generate_exp_name
 
 from . import checkpoint as ckpt
 from .algorithms import Algorithm, make_algorithm
+from .run_lock import RunDirLock
 from .baselines import load_baselines
 from .collection import (SIM_SECONDS_KEY, TrainingEnvFactory, copy_for_acting, make_collector, resolve_mode,
                          session_seed, simulator_threads)
@@ -96,6 +97,15 @@ class Trainer:
         if not resuming and ckpt.list_checkpoints(self.run_dir):
             raise FileExistsError(f"run_dir={str(self.run_dir)!r} already holds a run with checkpoints; continue it "
                                   f"with resume={self.run_dir} or choose another run_dir")
+        self._lock = RunDirLock(self.run_dir)  # held until the end of run()
+        try:
+            self._build(resuming)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _build(self, resuming: bool) -> None:
+        cfg = self.cfg
         torch.set_num_threads(int(cfg.torch_threads))
         self.mode = resolve_mode(cfg.collector, on_policy=cfg.algo.family == ON_POLICY,
                                  torch_threads=int(cfg.torch_threads))
@@ -337,7 +347,14 @@ class Trainer:
                               acting_core=core, trained_policy=self.algorithm.policy, **common)
 
     def run(self) -> dict:
-        """Train to ``collector.total_frames`` (or until a stop signal); return the summary."""
+        """Train to ``collector.total_frames`` (or until a stop signal); return the summary.
+        The run directory's lock is released at the end, however the run ends."""
+        try:
+            return self._run()
+        finally:
+            self._lock.release()
+
+    def _run(self) -> dict:
         from tqdm.auto import tqdm
 
         cfg, c = self.cfg, self.counters

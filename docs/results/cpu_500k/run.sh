@@ -40,7 +40,7 @@ for spec in ${RUNS:-$DEFAULT_RUNS}; do
     python recipes/evaluate.py checkpoint="$dir" episodes=64 video=false out_dir="$dir/evaluation"
   fi
   mkdir -p "$kept"
-  (cd "$dir" && tar --exclude=checkpoints --exclude=replay --exclude=videos -cf - .) | (cd "$kept" && tar -xf -)
+  (cd "$dir" && tar --exclude=checkpoints --exclude=replay --exclude=videos --exclude=.lock -cf - .) | (cd "$kept" && tar -xf -)
 done
 for task in $(for spec in ${RUNS:-$DEFAULT_RUNS}; do echo "${spec%%:*}"; done | sort -u); do
   python recipes/report.py "runs=[$KEPT/$task/*/seed*]" out_dir="docs/results/cpu_500k/$task"
