@@ -213,7 +213,8 @@ def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
 
 def test_a_run_dir_takes_one_trainer_at_a_time(tmp_path):
     """A second trainer on a run_dir in use (the same command started twice, or a resume of a
-    run still going) is refused before it writes anything; the lock goes with the run's end."""
+    run still going) is refused before it writes anything; the lock goes with the run's end, and
+    the next trainer clears a half-written checkpoint a killed writer left."""
     from fsc_torchrl.training.run_lock import LOCK_FILE, RunDirInUse, RunDirLock
 
     run_dir = tmp_path / "run"
@@ -227,9 +228,13 @@ def test_a_run_dir_takes_one_trainer_at_a_time(tmp_path):
     assert list(steps) == list(range(100, 601, 100))
     assert sum(1 for _ in open(run_dir / "logs" / "scalars" / "train" / "updates.csv")) == 6  # one row per batch
     RunDirLock(run_dir).release()  # released by the end of run()
+    partial = run_dir / "checkpoints" / "ckpt_000000000700.12345.tmp"  # a killed writer's leftover
+    partial.mkdir()
+    (partial / "state.pt").write_bytes(b"half")
     resumed = train(resume_config(tiny(run_dir, f"resume={run_dir}", "collector.total_frames=800"),
                                   ["collector.total_frames=800"]))
     assert summary["frames"] == 600 and resumed["frames"] == 800
+    assert not partial.exists()
     assert (run_dir / LOCK_FILE).is_file()
 
 

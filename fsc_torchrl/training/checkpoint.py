@@ -54,6 +54,17 @@ def list_checkpoints(run_dir) -> List[Path]:
     return sorted(found, key=lambda p: p.name)
 
 
+def remove_partial_checkpoints(run_dir) -> List[Path]:
+    """Delete the half-written checkpoint folders (``*.tmp``) a killed writer left behind (they
+    can hold a whole replay buffer); returns what was deleted. Only for the process that holds
+    the run directory's lock (:mod:`.run_lock`): nobody else can be writing one."""
+    root = checkpoints_dir(run_dir)
+    partial = sorted(p for p in root.iterdir() if p.is_dir() and p.name.endswith(TMP_SUFFIX)) if root.is_dir() else []
+    for path in partial:
+        shutil.rmtree(path)
+    return partial
+
+
 def _sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as fh:

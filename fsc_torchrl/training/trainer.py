@@ -98,6 +98,8 @@ class Trainer:
             raise FileExistsError(f"run_dir={str(self.run_dir)!r} already holds a run with checkpoints; continue it "
                                   f"with resume={self.run_dir} or choose another run_dir")
         self._lock = RunDirLock(self.run_dir)  # held until the end of run()
+        for partial in ckpt.remove_partial_checkpoints(self.run_dir):
+            log.warning("removed %s, a checkpoint a stopped process had not finished writing", partial)
         try:
             self._build(resuming)
         except BaseException:
