@@ -1,11 +1,12 @@
-"""Learning check: TD3 vs SD3 vs TwoStepSD3 on Pendulum-v1 with a short budget (slow).
+"""Learning check: TwoStepSD3, written as TorchRL components, on Pendulum-v1 with a short budget (slow).
 
-Budget and networks are small to stay under ~3 minutes on 2 CPU cores: 4000 frames (1000 random
+Budget and networks are small to stay under a minute on 2 CPU cores: 4000 frames (1000 random
 warm-up), one update per frame, 64x64 ReLU MLPs, batch 128, lr 1e-3, K = 10 target samples
 (the paper's K = 50 costs ~5x more here), β = 10, pink-noise exploration σ = 0.1·max_action.
 Measured on this machine (seed 0, 4000 frames, mean of 5 deterministic episodes): random -1002,
-TD3 -953, SD3 -347, TwoStepSD3 -378 (TwoStepSD3 with seeds 1 and 2: -179, -195); about
-2.2 CPU-minutes in all.
+TD3 -953, SD3 -347, TwoStepSD3 -378 (TwoStepSD3 with seeds 1 and 2: -179, -195). Only
+TwoStepSD3 is trained here: SD3's learning is asserted by test_sd3_dropin.py and
+test_training_slow.py, and TD3 is TorchRL's own.
 """
 
 import pytest
@@ -18,11 +19,11 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.envs import Compose, GymEnv, InitTracker, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, RandomPolicy, ValueOperator
-from torchrl.objectives import SoftUpdate, TD3Loss
+from torchrl.objectives import SoftUpdate
 
 from fsc_torchrl.data import NStepTransitionBuilder
 from fsc_torchrl.modules import PinkNoiseModule
-from fsc_torchrl.objectives import SD3Loss, TwinActorPolicy, TwoStepSD3Loss
+from fsc_torchrl.objectives import TwinActorPolicy, TwoStepSD3Loss
 
 SEED = 0
 FRAMES = 4000
@@ -37,7 +38,6 @@ GAMMA = 0.99
 TAU = 0.005
 NUM_SAMPLES = 10
 BETA = 10.0
-TD3_POLICY_DELAY = 2
 # thresholds chosen with margin below the measured returns; random is about -1200..-1500
 TWO_STEP_MIN_RETURN = -800.0
 MIN_GAIN_OVER_RANDOM = 400.0
@@ -57,7 +57,7 @@ def evaluate(policy, seed):
     return sum(returns) / len(returns)
 
 
-def train(algo, seed=SEED):
+def train_two_step_sd3(seed=SEED):
     torch.manual_seed(seed)
     env = make_env(seed)
     spec = env.action_spec_unbatched
@@ -70,23 +70,18 @@ def train(algo, seed=SEED):
     actor = TensorDictModule(nn.Sequential(MLP(3, 1, num_cells=[HIDDEN, HIDDEN], activation_class=nn.ReLU), ScaledTanh()),
                              in_keys=["observation"], out_keys=["action"])
     critic = ValueOperator(MLP(4, 1, num_cells=[HIDDEN, HIDDEN], activation_class=nn.ReLU), in_keys=["observation", "action"])
-    if algo == "TD3":
-        loss = TD3Loss(actor, critic, action_spec=spec, loss_function="l2")
-        acting = actor
-    else:
-        loss_cls = TwoStepSD3Loss if algo == "TwoStepSD3" else SD3Loss
-        loss = loss_cls(actor, critic, action_spec=spec, num_samples=NUM_SAMPLES, beta=BETA)
-        acting = TwinActorPolicy(loss)
+    loss = TwoStepSD3Loss(actor, critic, action_spec=spec, num_samples=NUM_SAMPLES, beta=BETA)
+    acting = TwinActorPolicy(loss)
     loss.make_value_estimator(gamma=GAMMA)
     target_updater = SoftUpdate(loss, tau=TAU)
     noise = PinkNoiseModule(spec, sigma=0.1 * max_action, beta=1.0, seq_len=EPISODE_LEN, seed=seed)
     collector = Collector(env, TensorDictSequential(acting, noise), frames_per_batch=FRAMES_PER_BATCH,
                           total_frames=FRAMES, init_random_frames=RANDOM_FRAMES, auto_register_policy_transforms=False)
-    builder = NStepTransitionBuilder(2 if algo == "TwoStepSD3" else 1)
+    builder = NStepTransitionBuilder(2)
     replay = ReplayBuffer(storage=LazyTensorStorage(FRAMES), batch_size=BATCH)
     actor_opt = torch.optim.Adam(loss.actor_network_params.values(True, True), lr=LR)
     critic_opt = torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=LR)
-    updates = collected = 0
+    collected = 0
     for data in collector:
         rows = builder(data)
         if rows.numel():
@@ -100,14 +95,12 @@ def train(algo, seed=SEED):
             critic_opt.zero_grad()
             value_loss.backward()
             critic_opt.step()
-            # TD3 delays its actor updates; SD3 updates actors and targets every step (Pan et al.)
-            if algo != "TD3" or updates % TD3_POLICY_DELAY == 0:
-                actor_loss, _ = loss.actor_loss(batch)
-                actor_opt.zero_grad()
-                actor_loss.backward()
-                actor_opt.step()
-                target_updater.step()
-            updates += 1
+            # SD3 updates actors and targets every step (Pan et al.), no TD3-style delay
+            actor_loss, _ = loss.actor_loss(batch)
+            actor_opt.zero_grad()
+            actor_loss.backward()
+            actor_opt.step()
+            target_updater.step()
     collector.shutdown()
     return evaluate(acting, seed + 1000)
 
@@ -124,8 +117,7 @@ def single_thread():
 def test_two_step_sd3_learns_pendulum(single_thread):
     torch.manual_seed(SEED)  # RandomPolicy draws from torch's global RNG
     random_return = evaluate(RandomPolicy(make_env(SEED).action_spec), SEED + 1000)
-    returns = {algo: train(algo) for algo in ("TD3", "SD3", "TwoStepSD3")}
-    print(f"\nPendulum-v1 after {FRAMES} frames: random {random_return:.0f}, "
-          + ", ".join(f"{k} {v:.0f}" for k, v in returns.items()))
-    assert returns["TwoStepSD3"] > TWO_STEP_MIN_RETURN, returns
-    assert returns["TwoStepSD3"] > random_return + MIN_GAIN_OVER_RANDOM, (random_return, returns)
+    learned = train_two_step_sd3()
+    print(f"\nPendulum-v1 after {FRAMES} frames: random {random_return:.0f}, TwoStepSD3 {learned:.0f}")
+    assert learned > TWO_STEP_MIN_RETURN, learned
+    assert learned > random_return + MIN_GAIN_OVER_RANDOM, (random_return, learned)

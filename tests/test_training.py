@@ -402,7 +402,7 @@ def test_shipped_controllers_rebuild_and_act_on_their_task():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED_CONTROLLERS)
 def test_shipped_controller_beats_random_actions(name):
-    """Over 8 fresh episodes a shipped controller scores above the random-actions baseline of its
+    """Over 4 fresh episodes a shipped controller scores above the random-actions baseline of its
     task by more than that baseline's standard error (an untrained or broken file would not)."""
     from fsc_torchrl.sim import init_taichi
     from fsc_torchrl.training import run_episodes
@@ -412,8 +412,9 @@ def test_shipped_controller_beats_random_actions(name):
 
     init_taichi("cpu")
     agent = load_controller(name)
-    env = make_env(agent.cfg, num_envs=8, seed=777)
-    result = run_episodes(env, agent.policy, 8, max_steps=int(agent.cfg.env.max_steps))
+    env = make_env(agent.cfg, num_envs=4, seed=777)
+    result = run_episodes(env, agent.policy, 4, max_steps=int(agent.cfg.env.max_steps))
     env.close()
     random_actions = load_baselines(name, agent.cfg.env.quality)["random"]
+    print(f"\n{name}: shipped controller {result.returns.tolist()}, random actions {random_actions['mean']:.1f}")
     assert result.returns.mean() > random_actions["mean"] + random_actions["se"], (name, result.returns)

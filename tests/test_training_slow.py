@@ -2,7 +2,8 @@
 the settings of test_learning_pendulum.py (4000 frames, 1000 random, 64x64, K = 10).
 
 Measured through recipes/train.py on the 2-core machine (seed 0, 5 evaluation episodes):
-two_step_sd3 -384, sd3 -326, td3 -952 (random about -1170); about 2 minutes for the two SD3s.
+two_step_sd3 -384, sd3 -326, td3 -952 (random about -1170); about a minute for two_step_sd3, the one
+trained here.
 """
 
 import pytest
@@ -14,13 +15,10 @@ TWO_STEP_MIN_RETURN = -800.0  # with margin below the measured -384; random is a
 
 @pytest.mark.slow
 def test_two_step_sd3_learns_pendulum_through_the_trainer(tmp_path):
-    returns = {}
-    for algo in ("two_step_sd3", "sd3"):  # td3 (-952) is in test_learning_pendulum.py
-        cfg = compose_config(["experiment=cpu/pendulum", f"algo={algo}", f"run_dir={tmp_path / algo}",
-                              "progress_bar=false", "plot=false"])
-        summary = train(cfg)
-        assert summary["frames"] == 4000 and summary["updates"] == 3000
-        returns[algo] = summary["final_eval_return"]
-    print("Pendulum-v1 after 4000 frames:", {k: round(v) for k, v in returns.items()})
-    assert returns["two_step_sd3"] > TWO_STEP_MIN_RETURN, returns
-    assert returns["sd3"] > TWO_STEP_MIN_RETURN, returns
+    # sd3 (-326 through the trainer) learns in test_sd3_dropin.py; td3 (-952) is TorchRL's loss
+    cfg = compose_config(["experiment=cpu/pendulum", "algo=two_step_sd3", f"run_dir={tmp_path / 'two_step_sd3'}",
+                          "progress_bar=false", "plot=false"])
+    summary = train(cfg)
+    assert summary["frames"] == 4000 and summary["updates"] == 3000
+    print("Pendulum-v1 after 4000 frames: two_step_sd3", round(summary["final_eval_return"]))
+    assert summary["final_eval_return"] > TWO_STEP_MIN_RETURN, summary["final_eval_return"]

@@ -119,7 +119,10 @@ def on_policy_rows(algorithm, observation_dim: int, *, seed: int = 0, num_rows: 
         "next": {"observation": observations[:, 1:], "reward": torch.randn(*shape, 1, generator=g),
                  "done": terminated | truncated, "terminated": terminated, "truncated": truncated},
     }, list(shape), names=[None, "time"])
-    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+    # the policy draws from torch's global generator: seeded here, and restored after, so that the
+    # rows are a function of ``seed`` alone
+    with torch.random.fork_rng(devices=[]), torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        torch.manual_seed(seed)
         algorithm.policy(batch)
         algorithm.advantage(batch)
     return batch.reshape(-1)[:num_rows]
