@@ -38,7 +38,6 @@ from torchrl.record.loggers import generate_exp_name
 
 from . import checkpoint as ckpt
 from .algorithms import Algorithm, make_algorithm
-from .run_lock import RunDirLock
 from .baselines import load_baselines
 from .collection import (SIM_SECONDS_KEY, TrainingEnvFactory, copy_for_acting, make_collector, resolve_mode,
                          session_seed, simulator_threads)
@@ -50,6 +49,7 @@ from .interrupt import StopRequest
 from .loggers import RunLogger
 from .plots import plot_learning_curve
 from .replay import make_replay_buffer, storable_rows
+from .run_lock import RunDirLock
 from .seeding import (env_rng_state, global_rng_state, module_generators, seed_everything, set_env_rng_state,
                       set_global_rng_state)
 from .tables import jsonable, paper_metrics

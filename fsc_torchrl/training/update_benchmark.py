@@ -71,16 +71,24 @@ def check_arguments(algo: str, preset: str, updates) -> int:
     return count
 
 
+def _random_episode_ends(g: torch.Generator, num_rows: int):
+    """``(shape, terminated, truncated)`` of a random ``[POOL_ENVS, T]`` collector batch holding at
+    least ``num_rows`` steps: random terminations, periodic truncations."""
+    steps = -(-num_rows // POOL_ENVS)
+    shape = (POOL_ENVS, steps)
+    terminated = torch.rand(*shape, 1, generator=g) < TERMINATION_PROB
+    truncated = ((torch.arange(steps) + 1) % TRUNCATION_PERIOD == 0).expand(*shape).unsqueeze(-1) & ~terminated
+    return shape, terminated, truncated
+
+
 def random_rows(cfg: DictConfig, observation_dim: int, action_spec, num_steps: int, *, seed: int = 0,
                 num_rows: int = POOL_ROWS) -> TensorDictBase:
     """``[N]`` replay rows of random data, as :class:`NStepTransitionBuilder` builds them from a
     ``[POOL_ENVS, T]`` collector batch with random terminations and periodic truncations."""
     g = torch.Generator().manual_seed(seed)
-    steps = -(-num_rows // POOL_ENVS)
-    shape = (POOL_ENVS, steps)
     low, high = action_spec.space.low, action_spec.space.high
-    terminated = torch.rand(*shape, 1, generator=g) < TERMINATION_PROB
-    truncated = ((torch.arange(steps) + 1) % TRUNCATION_PERIOD == 0).expand(*shape).unsqueeze(-1) & ~terminated
+    shape, terminated, truncated = _random_episode_ends(g, num_rows)
+    steps = shape[1]
     done = terminated | truncated
     episode = torch.cat([torch.zeros(POOL_ENVS, 1, dtype=torch.long), done[:, :-1, 0].long().cumsum(1)], 1)
     traj_ids = episode + POOL_ENVS * torch.arange(POOL_ENVS).unsqueeze(1) * steps
@@ -109,11 +117,8 @@ def on_policy_rows(algorithm, observation_dim: int, *, seed: int = 0, num_rows: 
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     g = torch.Generator().manual_seed(seed)
-    steps = -(-num_rows // POOL_ENVS)
-    shape = (POOL_ENVS, steps)
-    terminated = torch.rand(*shape, 1, generator=g) < TERMINATION_PROB
-    truncated = ((torch.arange(steps) + 1) % TRUNCATION_PERIOD == 0).expand(*shape).unsqueeze(-1) & ~terminated
-    observations = torch.randn(POOL_ENVS, steps + 1, observation_dim, generator=g)
+    shape, terminated, truncated = _random_episode_ends(g, num_rows)
+    observations = torch.randn(POOL_ENVS, shape[1] + 1, observation_dim, generator=g)
     batch = TensorDict({
         "observation": observations[:, :-1],
         "next": {"observation": observations[:, 1:], "reward": torch.randn(*shape, 1, generator=g),
