@@ -40,6 +40,7 @@ network:
   hidden: [128, 128]          # hidden layers of actors and critics (paper: [400, 300])
   activation: relu            # relu | tanh | elu
   critic_layer_norm: false    # LayerNorm in the critics' hidden layers
+  obs_norm: false             # normalise observations in every network by mean/std of the warm-up frames (frozen, in checkpoints)
 
 target_samples: 10            # K, next actions sampled per state by the SD3-family targets (paper: 50)
 
@@ -52,6 +53,7 @@ optim:
   utd_ratio: 0.25             # gradient updates per collected frame (paper: 1)
   learning_starts: ${collector.init_random_frames}  # frames before the first update
   max_grad_norm: null         # clip gradients to this norm (null: no clipping)
+  reward_scale: 1.0           # the losses (and their q/ logs) see rewards x this; returns and eval Q estimates stay in env units
 
 replay:
   size: 100000                # rows kept (FIFO)

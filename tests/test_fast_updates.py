@@ -21,7 +21,7 @@ from torch import nn
 from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import SoftUpdate, TD3Loss
 
-from fsc_torchrl.modules import ScaledTanh
+from fsc_torchrl.modules import ObservationNormalizer, ScaledTanh, fit_observation_norm
 from fsc_torchrl.objectives import FastTD3Loss, ForeachSoftUpdate, SD3Loss, StackedMLP, TwinActorPolicy, TwoStepSD3Loss
 from fsc_torchrl.training import compose_config, make_algorithm, specs_from_config
 from fsc_torchrl.training.allocator import keep_freed_memory_for_reuse
@@ -42,14 +42,23 @@ def _one_thread():
 
 
 def networks(kind="relu", seed=0):
+    """Actor and critic MLPs; ``obsnorm``: ReLU ones starting with an ObservationNormalizer of the
+    observation (fitted statistics, a clip that some inputs reach)."""
     torch.manual_seed(seed)
-    options = {"relu": dict(activation_class=nn.ReLU), "tanh": dict(activation_class=nn.Tanh),
+    options = {"relu": dict(activation_class=nn.ReLU), "obsnorm": dict(activation_class=nn.ReLU),
+               "tanh": dict(activation_class=nn.Tanh),
                "layernorm": dict(activation_class=nn.ELU, norm_class=nn.LayerNorm,
                                  norm_kwargs={"normalized_shape": HIDDEN})}[kind]
-    actor = TensorDictModule(nn.Sequential(MLP(OBS, ACT, num_cells=[HIDDEN, HIDDEN], **options),
-                                           ScaledTanh(torch.full((ACT,), LOW), torch.full((ACT,), HIGH))),
+    actor_mlp = MLP(OBS, ACT, num_cells=[HIDDEN, HIDDEN], **options)
+    critic_mlp = MLP(OBS + ACT, 1, num_cells=[HIDDEN, HIDDEN], **options)
+    if kind == "obsnorm":
+        stats = TensorDict({"observation": 0.3 + 0.5 * torch.randn(64, OBS)}, [64])
+        for net in (actor_mlp, critic_mlp):
+            net.insert(0, ObservationNormalizer(OBS, clip=1.5))
+            fit_observation_norm(net, stats["observation"])
+    actor = TensorDictModule(nn.Sequential(actor_mlp, ScaledTanh(torch.full((ACT,), LOW), torch.full((ACT,), HIGH))),
                              in_keys=["observation"], out_keys=["action"])
-    critic = ValueOperator(MLP(OBS + ACT, 1, num_cells=[HIDDEN, HIDDEN], **options), in_keys=["observation", "action"])
+    critic = ValueOperator(critic_mlp, in_keys=["observation", "action"])
     return actor, critic
 
 
@@ -127,7 +136,7 @@ def assert_same(fast, generic):
 
 
 # -- StackedMLP against vmap --------------------------------------------------------------------
-@pytest.mark.parametrize("kind", ["relu", "tanh", "layernorm"])
+@pytest.mark.parametrize("kind", ["relu", "tanh", "layernorm", "obsnorm"])
 def test_sd3_fast_path_matches_vmap_path(kind):
     loss = sd3_loss(kind=kind)
     td = rows(levels=1)
@@ -135,7 +144,7 @@ def test_sd3_fast_path_matches_vmap_path(kind):
 
 
 @pytest.mark.parametrize("num_steps, operator", [(2, "max"), (2, "nstep"), (3, "max")])
-@pytest.mark.parametrize("kind", ["relu", "layernorm"])
+@pytest.mark.parametrize("kind", ["relu", "layernorm", "obsnorm"])
 def test_multistep_fast_path_matches_vmap_path(kind, num_steps, operator):
     loss = sd3_loss(TwoStepSD3Loss, kind=kind, num_steps=num_steps, operator=operator)
     td = rows(levels=num_steps)
@@ -205,7 +214,7 @@ def td3_losses(kind="relu"):
     return out
 
 
-@pytest.mark.parametrize("kind", ["relu", "layernorm"])
+@pytest.mark.parametrize("kind", ["relu", "layernorm", "obsnorm"])
 def test_fast_td3_matches_torchrl_td3(kind):
     fast, torchrl_loss = td3_losses(kind)
     assert fast.fast_path_active

@@ -8,7 +8,8 @@ reads the same parameters and computes the same function with a handful of tenso
 
 * ``nn.Linear``: one ``torch.baddbmm`` for all twins with the bias fused (``F.linear`` for
   unstacked parameters);
-* ``nn.LayerNorm`` (over the last dim), parameter-free elementwise modules (ReLU, Tanh, ELU, ...)
+* :class:`~fsc_torchrl.modules.ObservationNormalizer` (its statistics buffers stacked like the
+  parameters), ``nn.LayerNorm`` (over the last dim), parameter-free elementwise modules (ReLU, Tanh, ELU, ...)
   and :class:`~fsc_torchrl.modules.ScaledTanh` (its ``low``/``high`` buffers stacked
   like the parameters);
 * a first ``Linear`` over concatenated inputs (``torchrl.modules.MLP`` reading
@@ -35,6 +36,7 @@ from tensordict.nn import NormalParamExtractor, TensorDictModule
 from torch import nn
 from torchrl.modules import MLP
 
+from ..modules.observation_norm import COUNT, LOC, SCALE, ObservationNormalizer, normalize
 from ..modules.scaled_tanh import ScaledTanh
 
 #: parameter- and buffer-free modules applied as they are (elementwise, shape preserving)
@@ -123,6 +125,19 @@ class _ScaledTanh:
         return low + (torch.tanh(x) + 1.0) * 0.5 * (high - low)
 
 
+@dataclass(frozen=True)
+class _ObservationNorm:
+    loc: int
+    scale: int
+    clip: float
+
+    def __call__(self, x: torch.Tensor, leaves: Sequence[torch.Tensor], stacked: bool, overwrite: bool) -> torch.Tensor:
+        loc, scale = leaves[self.loc], leaves[self.scale]
+        if stacked:  # [T, 1, width]: a shared input [N, D] becomes [T, N, D]
+            loc, scale = loc.unsqueeze(1), scale.unsqueeze(1)
+        return normalize(x, loc, scale, self.clip)
+
+
 def cached_leaves(loss: torch.nn.Module, plan: "StackedMLP", params_name: str, detach: bool = False,
                   index: int | slice | None = None) -> list[torch.Tensor]:
     """:meth:`StackedMLP.leaves` of ``getattr(loss, params_name)``, cached in the loss.
@@ -206,6 +221,9 @@ class StackedMLP:
                 layers.append(_LayerNorm(leaf(prefix, "weight") if affine else None,
                                          leaf(prefix, "bias") if has_bias else None,
                                          int(sub.normalized_shape[0]), float(sub.eps)))
+            elif type(sub) is ObservationNormalizer:
+                layers.append(_ObservationNorm(leaf(prefix, LOC), leaf(prefix, SCALE), sub.clip))
+                leaf(prefix, COUNT)  # not read, but a parameter copy must have it
             elif type(sub) is ScaledTanh:
                 layers.append(_ScaledTanh(leaf(prefix, "low"), leaf(prefix, "high")))
             elif (type(sub) in ELEMENTWISE + (NormalParamExtractor,) and not any(True for _ in sub.parameters())
@@ -283,21 +301,33 @@ class StackedMLP:
             ``[S, M, D_index]``, shared by the copies.
 
         The first ``Linear`` of a concatenating MLP is split by input: its part for the fixed
-        inputs (and the bias) is computed once per state, the sampled part once per sample.
+        inputs (and the bias) is computed once per state, the sampled part once per sample. An
+        :class:`~fsc_torchrl.modules.ObservationNormalizer` in front of it that covers only the
+        first input (the observation) is applied to that input alone, once per state.
         """
         num_samples, num_states = samples.shape[:2]
-        first = self.layers[0]
-        if not (self.concat_inputs and isinstance(first, _Linear)):
+        layers = self.layers
+        norm = layers[0] if isinstance(layers[0], _ObservationNorm) else None
+        at = 0 if norm is None else 1  # the first Linear
+        if not (self.concat_inputs and len(layers) > at and isinstance(layers[at], _Linear)
+                and (norm is None or (index != 0 and leaves[norm.loc].shape[-1] <= inputs[0].shape[-1]))):
             full = [samples if i == index else x.expand(num_samples, *x.shape) for i, x in enumerate(inputs)]
             x = torch.cat(full, -1).reshape(num_samples * num_states, -1)
-            out = self._run(self.layers, x, leaves, True, fresh=True)
+            out = self._run(layers, x, leaves, True, fresh=True)
             return out.reshape(out.shape[0], num_samples, num_states, -1)
+        first, rest = layers[at], layers[at + 1:]
+        inputs = list(inputs)
+        if norm is not None:  # the observation alone, once per state: [T, M, D_0]
+            inputs[0] = norm(inputs[0], leaves, True, False)
         weight = leaves[first.weight]
         widths = [samples.shape[-1] if i == index else x.shape[-1] for i, x in enumerate(inputs)]
         starts = [sum(widths[:i]) for i in range(len(widths))]
         fixed = [i for i in range(len(inputs)) if i != index]
         fixed_weight = torch.cat([weight[..., starts[i]:starts[i] + widths[i]] for i in fixed], -1)
-        fixed_input = torch.cat([inputs[i] for i in fixed], -1) if len(fixed) > 1 else inputs[fixed[0]]
+        fixed_inputs = [inputs[i] for i in fixed]
+        if any(x.ndim == 3 for x in fixed_inputs):  # a normalised input is [T, M, D]: the others follow
+            fixed_inputs = [x if x.ndim == 3 else x.expand(weight.shape[0], *x.shape) for x in fixed_inputs]
+        fixed_input = torch.cat(fixed_inputs, -1) if len(fixed_inputs) > 1 else fixed_inputs[0]
         bias = None if first.bias is None else leaves[first.bias]
         per_state = linear(fixed_input, fixed_weight, bias, True)  # [T, M, H]
         sample_weight = weight[..., starts[index]:starts[index] + widths[index]]
@@ -307,8 +337,7 @@ class StackedMLP:
             hidden = per_sample + per_state.unsqueeze(1)
         else:
             hidden = per_sample.add_(per_state.unsqueeze(1))
-        out = self._run(self.layers[1:], hidden.view(weight.shape[0], num_samples * num_states, -1), leaves, True,
-                        fresh=True)
+        out = self._run(rest, hidden.view(weight.shape[0], num_samples * num_states, -1), leaves, True, fresh=True)
         return out.view(out.shape[0], num_samples, num_states, -1)
 
     @staticmethod

@@ -64,6 +64,8 @@ class Algorithm:
         policy: the acting policy without exploration noise (the trained actor(s)).
         num_steps: levels per replay row (``NStepTransitionBuilder(num_steps)``; 0: no replay).
         num_updates: gradient updates done (actor delays count from it).
+        reward_scale: rewards are multiplied by it before the losses see them (``optim.reward_scale``);
+            :meth:`q_value` divides it out again, so value estimates stay in the env's units.
     """
 
     name: str
@@ -75,10 +77,21 @@ class Algorithm:
 
     def __init__(self) -> None:
         self.num_updates = 0
+        self.reward_scale = 1.0
 
     @property
     def on_policy(self) -> bool:
         return self.family == ON_POLICY
+
+    def scaled_rewards(self, batch: TensorDictBase) -> TensorDictBase:
+        """``batch`` with every ``reward`` entry (each level of a multi-step row) times
+        :attr:`reward_scale`: a shallow copy, the caller's tensors (e.g. the replay's) untouched."""
+        if self.reward_scale == 1.0:
+            return batch
+        batch = batch.copy()
+        for key in [k for k in batch.keys(True, True) if (k[-1] if isinstance(k, tuple) else k) == "reward"]:
+            batch.set(key, batch.get(key) * self.reward_scale)
+        return batch
 
     def q_value(self, td: TensorDictBase) -> torch.Tensor:
         """``[*batch]`` value estimate of the (state, action) pairs in ``td`` (the mean of the
@@ -91,7 +104,7 @@ class Algorithm:
                 with params[i].to_module(loss.qvalue_network):
                     out = loss.qvalue_network(td.select(*loss.qvalue_network.in_keys, strict=False).clone())
                 values.append(out.get("state_action_value").squeeze(-1))
-        return torch.stack(values).mean(0)
+        return torch.stack(values).mean(0) / self.reward_scale
 
     def state_dict(self) -> dict:
         return {
@@ -138,6 +151,7 @@ class DeterministicActorCritic(ReplayAlgorithm):
         self.target_updater = ForeachSoftUpdate(loss, tau=tau)
 
     def update(self, batch: TensorDictBase) -> Dict[str, float]:
+        batch = self.scaled_rewards(batch)
         value_loss, meta = self.loss.value_loss(batch)
         _step(self.optimizers["critic"], value_loss, self.max_grad_norm)
         out = {
@@ -176,7 +190,7 @@ class SoftActorCritic(ReplayAlgorithm):
         self.target_updater = ForeachSoftUpdate(loss, tau=tau)
 
     def update(self, batch: TensorDictBase) -> Dict[str, float]:
-        out = self.loss(batch)
+        out = self.loss(self.scaled_rewards(batch))
         total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
         # the actor loss reads detached critic parameters: one backward trains each part once
         for opt in self.optimizers.values():
@@ -239,6 +253,7 @@ class ProximalPolicyOptimization(Algorithm):
         per pass, then one :meth:`update` per shuffled minibatch."""
         from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 
+        batch = self.scaled_rewards(batch)
         sums: Dict[str, float] = {}
         count = 0
         # a fresh on-policy buffer per batch: sampled without replacement, never reused
@@ -259,7 +274,7 @@ class ProximalPolicyOptimization(Algorithm):
     def q_value(self, td: TensorDictBase) -> torch.Tensor:
         with torch.no_grad():
             return self.loss.critic_network(td.select(*self.loss.critic_network.in_keys).clone()).get(
-                "state_value").squeeze(-1)
+                "state_value").squeeze(-1) / self.reward_scale
 
 
 # -- builders ---------------------------------------------------------------------------------------
@@ -338,5 +353,6 @@ def make_algorithm(cfg: DictConfig, specs: EnvSpecs) -> Algorithm:
         raise ValueError(f"algo {cfg.algo.name!r} has unknown family {family!r}; valid: {sorted(_BUILDERS)}")
     guide_bits = int(cfg.fedg.num_bits) if cfg.fedg.enabled else 0
     algorithm = _BUILDERS[family](cfg, specs, guide_bits)
+    algorithm.reward_scale = float(cfg.optim.get("reward_scale", 1.0))
     algorithm.loss.to(cfg.device)
     return algorithm

@@ -87,6 +87,12 @@ def validate_config(cfg: DictConfig) -> None:
     if not cfg.optim.utd_ratio > 0:
         raise ValueError(f"optim.utd_ratio must be > 0, got {cfg.optim.utd_ratio!r}")
     _positive_int(cfg.optim.batch_size, "optim.batch_size")
+    scale = cfg.optim.get("reward_scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0 < scale < float("inf"):
+        raise ValueError(f"optim.reward_scale must be a positive finite number, got {scale!r}")
+    for option in ("critic_layer_norm", "obs_norm"):
+        if not isinstance(cfg.network.get(option, False), bool):
+            raise ValueError(f"network.{option} must be true or false, got {cfg.network.get(option)!r}")
     _positive_int(cfg.replay.size, "replay.size")
     if cfg.replay.storage not in ("memory", "disk"):
         raise ValueError(f"unknown replay.storage {cfg.replay.storage!r}; valid: ['memory', 'disk']")

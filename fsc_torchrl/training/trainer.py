@@ -42,7 +42,8 @@ from .baselines import load_baselines
 from .collection import (SIM_SECONDS_KEY, TrainingEnvFactory, copy_for_acting, make_collector, resolve_mode,
                          session_seed, simulator_threads)
 from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, ON_POLICY, SUMMARY_FILE, validate_config
-from .environment import EnvSpecs, episode_length, is_gym_env, make_env, specs_from_config
+from .environment import OBSERVATION_KEY, EnvSpecs, episode_length, is_gym_env, make_env, specs_from_config
+from ..modules.observation_norm import fit_observation_norm, has_observation_norm, is_fitted
 from .evaluation import EvalResult, run_episodes
 from .exploration import make_exploration
 from .interrupt import StopRequest
@@ -146,6 +147,7 @@ class Trainer:
         self.latest: Dict[str, float] = {}
         self.checkpoint_path: Optional[Path] = None
         self._warned_no_subgoal = False
+        self._obs_norm_pending: Optional[bool] = None  # decided at the first batch (after a restore)
         if resuming:
             self._restore()
         else:
@@ -284,10 +286,32 @@ class Trainer:
             return 0
         return int(math.floor((self.counters.frames - starts) * float(self.cfg.optim.utd_ratio))) - self.counters.updates
 
+    def _fit_observation_norm(self, batch: TensorDictBase) -> None:
+        """``network.obs_norm``: once ``optim.learning_starts`` frames are in, fit the networks'
+        observation statistics from every frame so far (off-policy: the replay, i.e. the
+        warm-up's random-action frames; PPO: its first batch) and freeze them. A run resumed
+        after the fit keeps the checkpoint's."""
+        if self._obs_norm_pending is None:
+            self._obs_norm_pending = has_observation_norm(self.algorithm.loss) and not is_fitted(self.algorithm.loss)
+        if not self._obs_norm_pending:
+            return
+        if self.algorithm.on_policy:
+            observations = batch.get(OBSERVATION_KEY)
+        else:
+            if self.counters.frames < int(self.cfg.optim.learning_starts):
+                return
+            observations = torch.cat([b[:len(b)].get(OBSERVATION_KEY).reshape(-1, self.specs.observation_dim)
+                                      for b in self.buffers.values() if len(b)])
+        fit_observation_norm(self.algorithm.loss, observations)
+        self._obs_norm_pending = False
+        log.info("observation statistics fitted from %d frames (network.obs_norm)", observations.reshape(
+            -1, self.specs.observation_dim).shape[0])
+
     def _learn(self, batch: TensorDictBase, stop: StopRequest) -> Dict[str, float]:
         # TorchRL's batched envs change torch's thread count when their workers stop or start
         # (SerialEnv.close adds its workers' threads back): re-apply ours before the heavy part
         torch.set_num_threads(int(self.cfg.torch_threads))
+        self._fit_observation_norm(batch)
         if self.algorithm.on_policy:
             start = time.perf_counter()
             out = self.algorithm.update_on_policy(batch)
