@@ -31,7 +31,7 @@ and the resets of finished episodes. ``quality`` is then the env's ``paper``/``s
 ``scene`` reports the env name; extras ``env``, ``observation_dim``, ``fluid_velocity_shape`` and
 ``episodes_ended``.
 
-With ``update=<algo>`` (any algo but ppo) and ``experiment=<preset>`` (a conf/experiment/ preset,
+With ``update=<algo>`` (any algo, ppo included) and ``experiment=<preset>`` (a conf/experiment/ preset,
 e.g. ``cpu/scoop_balls`` or ``paper/scoop_balls``) one ``Algorithm.update`` is timed on random
 replay rows of the preset's shapes, interleaved with the same math in plain PyTorch
 (:mod:`fsc_torchrl.training.update_benchmark`); no simulator runs. Keys: ``ms_per_update``

@@ -106,7 +106,7 @@ def fit_observation_norm(module: nn.Module, observations: torch.Tensor, min_std:
                 written += 1
         for params in _param_dicts(module):
             for key in list(params.keys(True, True)):
-                name = key[-1] if isinstance(key, tuple) else key
+                name = _leaf_name(key)
                 if name in values:
                     leaf = params.get(key)
                     if name != COUNT and leaf.shape[-1] != mean.shape[-1]:
@@ -117,6 +117,10 @@ def fit_observation_norm(module: nn.Module, observations: torch.Tensor, min_std:
     return written
 
 
+def _leaf_name(key) -> str:
+    return key[-1] if isinstance(key, tuple) else key
+
+
 def _param_dicts(module: nn.Module) -> Iterable[TensorDictBase]:
     return [m for m in module.modules() if isinstance(m, TensorDictBase)]
 
@@ -125,7 +129,7 @@ def _counts(module: nn.Module) -> list[torch.Tensor]:
     """The ``obs_count`` of every copy: a loss's functional copies if it has any (TorchRL losses
     keep their networks out of ``modules()``), else the normaliser submodules."""
     counts = [params.get(key) for params in _param_dicts(module) for key in params.keys(True, True)
-              if (key[-1] if isinstance(key, tuple) else key) == COUNT]
+              if _leaf_name(key) == COUNT]
     return counts or [getattr(n, COUNT) for n in _normalizers(module)]
 
 

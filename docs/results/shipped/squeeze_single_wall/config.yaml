@@ -51,7 +51,7 @@ logger:
   backend: csv
 env_name: squeeze_single_wall
 seed: 0
-run_dir: outputs/ship/squeeze_single_wall/two_step_sd3/seed0
+run_dir: outputs/variants/squeeze_single_wall/obs_norm/seed0
 resume: null
 device: cpu
 arch: cpu
@@ -71,6 +71,7 @@ network:
   - 128
   activation: relu
   critic_layer_norm: false
+  obs_norm: true
 target_samples: 10
 optim:
   batch_size: 128
