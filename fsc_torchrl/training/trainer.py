@@ -36,6 +36,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.record.loggers import generate_exp_name
 
+from ..modules.observation_norm import fit_observation_norm, has_observation_norm, is_fitted
 from . import checkpoint as ckpt
 from .algorithms import Algorithm, make_algorithm
 from .baselines import load_baselines
@@ -43,7 +44,6 @@ from .collection import (SIM_SECONDS_KEY, TrainingEnvFactory, copy_for_acting, m
                          session_seed, simulator_threads)
 from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, ON_POLICY, SUMMARY_FILE, validate_config
 from .environment import OBSERVATION_KEY, EnvSpecs, episode_length, is_gym_env, make_env, specs_from_config
-from ..modules.observation_norm import fit_observation_norm, has_observation_norm, is_fitted
 from .evaluation import EvalResult, run_episodes
 from .exploration import make_exploration
 from .interrupt import StopRequest
