@@ -302,10 +302,10 @@ class Trainer:
                 return
             observations = torch.cat([b[:len(b)].get(OBSERVATION_KEY).reshape(-1, self.specs.observation_dim)
                                       for b in self.buffers.values() if len(b)])
+        observations = observations.reshape(-1, self.specs.observation_dim)
         fit_observation_norm(self.algorithm.loss, observations)
         self._obs_norm_pending = False
-        log.info("observation statistics fitted from %d frames (network.obs_norm)", observations.reshape(
-            -1, self.specs.observation_dim).shape[0])
+        log.info("observation statistics fitted from %d frames (network.obs_norm)", observations.shape[0])
 
     def _learn(self, batch: TensorDictBase, stop: StopRequest) -> Dict[str, float]:
         # TorchRL's batched envs change torch's thread count when their workers stop or start
