@@ -1,7 +1,7 @@
 # Evaluate a trained checkpoint or a baseline with the paper's table columns (mean ± std),
 # the estimation bias (Q - discounted Monte-Carlo return) and a rollout GIF:
 #   python recipes/evaluate.py checkpoint=outputs/train/scoop_balls/two_step_sd3/<ts> episodes=20
-#   python recipes/evaluate.py checkpoint=<run_dir> env.quality=paper      # another resolution (paper Fig. 9)
+#   python recipes/evaluate.py checkpoint=<run_dir> env.quality=paper      # the other env quality (64² <-> 128²; not yet Fig. 9's range)
 #   python recipes/evaluate.py policy=heuristic env_name=scoop_balls episodes=20
 #   python recipes/evaluate.py checkpoint=<run_dir> policy=random          # a baseline on the run's env
 #   python recipes/evaluate.py policy=pretrained env_name=squeeze_double_walls episodes=32  # a shipped controller

@@ -8,9 +8,9 @@
 defaults:
   - env: squeeze_double_walls # conf/env/: a fsc_torchrl.envs.ENVS task, or pendulum (gym sanity task)
   - algo: two_step_sd3        # td3 | sd3 | two_step_sd3 | n_step_sd3 | 2sd3 | sac | ppo
-  - exploration: pink         # pink | white | ou (deterministic actors only)
+  - exploration: auto         # auto (pink; sac/ppo: their policy's samples) | pink | white | ou (deterministic actors)
   - fedg: "off"              # "off" | on (needs the env's subgoal_reward); quoted: YAML reads a bare off as false
-  - features: pooled          # none | pooled | encoder (fluid feature u of the state)
+  - features: auto            # auto (pooled; none without a fluid field) | none | pooled | encoder
   - logger: csv               # csv | wandb | tensorboard (CSV files are always written)
   - _self_
   - experiment: null          # presets: paper/<task>, cpu/<task>
@@ -45,12 +45,15 @@ network:
 target_samples: 10            # K, next actions sampled per state by the SD3-family targets (paper: 50)
 
 optim:
-  batch_size: 128             # rows per update (paper: 256)
+  batch_size: 128             # rows per update (paper: 256); the SD3 twins (actors and critics) all
+                              # learn from this one batch, where the authors draw one batch per twin
   lr_actor: 1.0e-3            # paper: 3e-4
   lr_critic: 1.0e-3
   gamma: 0.99
   tau: 0.005                  # soft target update rate
-  utd_ratio: 0.25             # gradient updates per collected frame (paper: 1)
+  utd_ratio: 0.25             # gradient updates per collected frame (paper: 1); they run in bursts,
+                              # utd_ratio x collector.frames_per_batch after each collector batch
+                              # (the authors: one update after every env step)
   learning_starts: ${collector.init_random_frames}  # frames before the first update
   max_grad_norm: null         # clip gradients to this norm (null: no clipping)
   reward_scale: 1.0           # the losses (and their q/ logs) see rewards x this; returns and eval Q estimates stay in env units

@@ -1,7 +1,7 @@
 """Evaluate a trained checkpoint (or a baseline) with the paper's metrics.
 
     python recipes/evaluate.py checkpoint=<run_dir> episodes=20
-    python recipes/evaluate.py checkpoint=<run_dir> env.quality=paper     # paper Fig. 9
+    python recipes/evaluate.py checkpoint=<run_dir> env.quality=paper     # the other quality (64² <-> 128²)
     python recipes/evaluate.py policy=heuristic env_name=scoop_balls episodes=20
     python recipes/evaluate.py checkpoint=<run_dir> policy=random
 

@@ -1,21 +1,33 @@
-"""Named scenes match their specification; the benchmark recipe runs end to end."""
+"""Named scenes match their specification; the shared timing routine reports consistent fields;
+the benchmark recipe runs end to end and names bad options before simulating."""
 
 import json
 import math
 import os
+import re
 import subprocess
 import sys
+import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from fsc_torchrl.sim.benchmark import REQUIRED_KEYS, benchmark_result, time_steps
 from fsc_torchrl.sim.materials import Material
 from fsc_torchrl.sim.scenes import SCENES, SpoonGeometry, get_scene, make_scene, spoon_points
 
 REPO = Path(__file__).resolve().parents[1]
 KEYS = {"scene", "num_envs", "substeps_per_step", "particles_per_env", "grid", "ms_per_step", "env_steps_per_s",
         "arch", "threads"}
+#: every key of a scene result (no spout) and of an env result, as the recipe has always written them
+TIMING_KEYS = ["ms_per_step", "env_steps_per_s", "ms_per_step_median", "ms_per_step_min", "ms_per_env_step",
+               "cpu_per_wall", "steps", "warmup_steps", "compile_s"]
+SCENE_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "dt", "quality", "unstable_envs", "fast_compile",
+                                               "active_particles_per_env"}
+ENV_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "dt", "quality", "unstable_envs", "fast_compile", "env",
+                                             "observation_dim", "fluid_velocity_shape", "episodes_ended"}
 
 
 def _counts(layout, state):
@@ -118,8 +130,10 @@ def test_benchmark_recipe_end_to_end(tmp_path):
     printed = json.loads(proc.stdout.strip().splitlines()[-1])
     written = json.loads((tmp_path / "bench" / "small2d.json").read_text())
     assert printed == written
-    assert KEYS <= set(printed)
+    assert set(printed) == SCENE_RESULT_KEYS
     assert printed["scene"] == "small2d" and printed["num_envs"] == 2 and printed["substeps_per_step"] == 20
+    assert printed["steps"] == 2 and printed["warmup_steps"] == 1
+    assert printed["active_particles_per_env"] == printed["particles_per_env"]  # no spout: all simulated
     assert printed["grid"] == [64, 64] and printed["particles_per_env"] > 5000
     assert printed["ms_per_step"] > 0 and printed["env_steps_per_s"] > 0
     assert printed["arch"] == "cpu" and printed["threads"] >= 1 and printed["unstable_envs"] == 0
@@ -133,11 +147,89 @@ def test_benchmark_recipe_times_an_env_with_its_observations(tmp_path):
     proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
     printed = json.loads((tmp_path / "env.json").read_text())
-    assert KEYS <= set(printed)  # the scene benchmark's keys
+    assert set(printed) == ENV_RESULT_KEYS  # the scene benchmark's keys and the env's
     assert printed["env"] == printed["scene"] == "scoop_balls" and printed["quality"] == "small"
     assert printed["grid"] == [64, 64] and printed["fluid_velocity_shape"] == [2, 64, 64]
     assert printed["observation_dim"] == 26 and printed["num_envs"] == 2 and printed["steps"] == 3
     assert printed["env_steps_per_s"] == pytest.approx(2 * 1000.0 / printed["ms_per_step"], rel=1e-2)
+
+
+# -- the shared timing routine (a fake step without Taichi: sync is a no-op) ---------------------------
+
+
+def _counting_step(calls, seconds=0.002):
+    def step():
+        calls["step"] += 1
+        time.sleep(seconds)
+    return step
+
+
+def test_time_steps_runs_compile_warm_up_and_timed_steps_and_reports_consistent_fields():
+    calls = {"step": 0, "sync": 0}
+    sync = lambda: calls.__setitem__("sync", calls["sync"] + 1)
+    timing = time_steps(_counting_step(calls), 4, num_envs=3, warm_up=2, sync=sync)
+    assert list(timing) == TIMING_KEYS
+    # the compile step, 2 warm-up steps, 4 timed steps; a sync after the first step, the warm-up
+    # and every timed step
+    assert calls == {"step": 1 + 2 + 4, "sync": 1 + 1 + 4}
+    assert timing["steps"] == 4 and timing["warmup_steps"] == 2
+    assert 0 < timing["ms_per_step_min"] <= timing["ms_per_step_median"]
+    assert timing["ms_per_step_min"] <= timing["ms_per_step"]  # the mean also counts the loop itself
+    assert timing["env_steps_per_s"] == pytest.approx(3 * 1000.0 / timing["ms_per_step"], rel=1e-2)
+    assert timing["ms_per_env_step"] == pytest.approx(timing["ms_per_step"] / 3, rel=1e-2)
+    assert timing["compile_s"] >= 0 and timing["cpu_per_wall"] >= 0
+
+
+def test_time_steps_reports_the_steps_a_custom_warm_up_ran():
+    calls = {"step": 0}
+    step = _counting_step(calls, seconds=0.0)
+
+    def warm_up():
+        for _ in range(5):
+            step()
+        return 5
+
+    timing = time_steps(step, 1, num_envs=1, warm_up=warm_up, sync=lambda: None)
+    assert timing["warmup_steps"] == 5 and timing["steps"] == 1 and calls["step"] == 1 + 5 + 1
+    assert timing["ms_per_step_min"] == timing["ms_per_step_median"]  # one timed step
+
+
+@pytest.mark.parametrize("steps", [0, 2.5, "two"])
+def test_time_steps_names_a_bad_step_count_before_stepping(steps):
+    calls = {"step": 0}
+    with pytest.raises(ValueError, match=re.escape(f"steps={steps!r}")):
+        time_steps(_counting_step(calls), steps, num_envs=1, sync=lambda: None)
+    assert calls["step"] == 0
+
+
+def test_benchmark_result_lays_out_the_required_keys_then_the_extras():
+    solver = SimpleNamespace(num_envs=2, config=SimpleNamespace(substeps=20, dt=4e-4),
+                             layout=SimpleNamespace(capacity=6679), unstable=np.array([False, True]),
+                             describe=lambda: {"grid": (64, 64), "arch": "cpu", "threads": 1,
+                                               "schedule": "env_parallel"})
+    timing = time_steps(_counting_step({"step": 0}, seconds=0.0), 2, num_envs=2, warm_up=0, sync=lambda: None)
+    result = benchmark_result("small2d", solver, timing, fast_compile=True, quality=1.0)
+    assert set(result) == SCENE_RESULT_KEYS - {"active_particles_per_env"}
+    assert [k for k in result if k in REQUIRED_KEYS] == list(REQUIRED_KEYS)
+    assert list(result)[-1] == "quality"  # the caller's extras come last
+    assert result["scene"] == "small2d" and result["grid"] == [64, 64] and result["unstable_envs"] == 1
+    assert result["particles_per_env"] == 6679 and result["substeps_per_step"] == 20 and result["dt"] == 4e-4
+    assert all(result[k] == timing[k] for k in TIMING_KEYS)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["scene=paper4d"], "unknown scene 'paper4d'"),
+    (["scene=small2d", "num_envs=0"], "num_envs=0"),
+    (["scene=small2d", "steps=2.5"], "steps=2.5"),
+    (["scene=small2d", "quality=small"], "quality='small'"),
+    (["env=scoop_balls", "quality=huge"], "unknown quality 'huge'"),
+    (["env=scoop_balls", "schedule=particle_parallel"], "schedule='particle_parallel'"),
+])
+def test_benchmark_recipe_names_the_bad_option_before_simulating(tmp_path, args, message):
+    proc = _benchmark(tmp_path, *args, "out=bench.json")
+    assert proc.returncode != 0 and message in proc.stderr, proc.stderr[-3000:]
+    assert "Starting on arch" not in proc.stdout + proc.stderr  # Taichi was never initialised
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]
 
 
 UPDATE_KEYS = {"ms_per_update", "updates_per_s", "plain_ms_per_update", "ratio", "obs_dim", "action_dim", "hidden",

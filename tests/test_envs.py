@@ -13,14 +13,15 @@ from fsc_torchrl.sim.materials import Material
 SCOOP = ("scoop_balls", "scoop_target_balls")
 
 
-@pytest.mark.parametrize("name", SCOOP)
+@pytest.mark.parametrize("name", ENVS)
 @pytest.mark.parametrize("num_envs", [1, 3])
 def test_check_env_specs(name, num_envs):
+    """Every registered env (a new task gets this check by being in ENVS)."""
     env = make_env(name, num_envs=num_envs, seed=0)
     check_env_specs(env, seed=0)
     td = env.reset()
     assert td["observation"].shape == (num_envs, env.task.observation_dim)
-    assert td["fluid_velocity"].shape == (num_envs, 2, 64, 64)
+    assert td["fluid_velocity"].shape == (num_envs, 2, 64, 64)  # small quality: the 64^2 grid
 
 
 def test_unknown_names_and_options_list_the_valid_ones():

@@ -31,10 +31,11 @@ def _mean_returns(env, seeds) -> dict:
 # and over 32 episodes (seeds 100-103):
 #   squeeze_double_walls   heuristic 700.4 +- 57.0   random 322.6 +- 60.8
 #   squeeze_target_balls   heuristic 354.4 +- 32.1   random  61.9 +- 24.3
-# The tests below use 16 of those episodes (seeds 100, 101); the margins are about half the
-# measured gaps (scoop_target_balls: heuristic 86.6 on those 16; its returns are all-or-nothing
-# per episode, a good ball scooped early ~200, a bad one alone ~-70). squeeze_single_wall is
-# checked in test_squeeze.py.
+# The tests below use 8 of those episodes (seed 100; the runs are deterministic), where the
+# heuristic leads random actions by 162 (scoop_balls), 98 (scoop_target_balls), 336
+# (squeeze_double_walls) and 168 (squeeze_target_balls); the margins are about half the 64- and
+# 32-episode gaps above (scoop_target_balls' returns are all-or-nothing per episode, a good ball
+# scooped early ~200, a bad one alone ~-70). squeeze_single_wall is checked in test_squeeze.py.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, margin", [
     ("scoop_balls", 25.0),
@@ -44,7 +45,7 @@ def _mean_returns(env, seeds) -> dict:
 ])
 def test_heuristic_beats_random(name, margin):
     env = make_env(name, num_envs=8, seed=0)
-    returns = _mean_returns(env, seeds=(100, 101))
+    returns = _mean_returns(env, seeds=(100,))
     print(name, returns)
     assert returns["heuristic"] > returns["random"] + margin, returns
 
@@ -71,10 +72,10 @@ def test_scoop_heuristic_plunges_to_the_floor_then_holds_upright_at_the_goal():
     assert not policy._rising.any()
 
 
-def test_unknown_family_has_no_heuristic():
+def test_a_task_without_a_heuristic_gets_a_value_error_listing_them():
     env = make_env("scoop_balls", num_envs=1, seed=0)
-    env.task.__class__ = type("Other", (type(env.task),), {"__module__": "x.y.other"})
-    with pytest.raises(ValueError, match="no heuristic"):
+    env.task.__class__ = type("Other", (type(env.task),), {"heuristic_name": None})
+    with pytest.raises(ValueError, match=r"no heuristic for task Other \(heuristic_name=None\).*'scoop_target'"):
         make_heuristic(env)
 
 

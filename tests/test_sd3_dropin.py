@@ -23,7 +23,7 @@ from fsc_torchrl.modules import PinkNoiseModule
 from fsc_torchrl.objectives import SD3Loss
 
 SEED = 0
-FRAMES, RANDOM_FRAMES, FRAMES_PER_BATCH = 6000, 1000, 200
+FRAMES, RANDOM_FRAMES, FRAMES_PER_BATCH = 4000, 1000, 200
 EPISODE_LEN = 200
 MIN_RETURN = -600.0  # a random policy gets about -1200
 

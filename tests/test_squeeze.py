@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 import torch
-from torchrl.envs.utils import check_env_specs
 
+from fsc_torchrl.envs import make_task
 from fsc_torchrl.envs.base import FluidSolidEnv
-from fsc_torchrl.envs.squeeze import FLOOR, SqueezeConfig, SqueezeTask
+from fsc_torchrl.envs.squeeze import SqueezeConfig, SqueezeTask
 
 VARIANTS = {
     "squeeze_double_walls": dict(),
@@ -31,17 +31,18 @@ def zero_step(env, td):
     return env.step(td)["next"]
 
 
-@pytest.mark.parametrize("num_envs", [1, 3])
 @pytest.mark.parametrize("variant", list(VARIANTS))
-def test_check_env_specs(variant, num_envs):
-    env = make(variant, num_envs)
-    check_env_specs(env)
-    task = env.task
+def test_observation_blocks(variant):  # check_env_specs: tests/test_envs.py
+    task = make_task(variant)
     expected = {"squeeze_double_walls": 24, "squeeze_single_wall": 22, "squeeze_target_balls": 29}[variant]
     assert task.observation_dim == expected
+    widths = {"walls": 2 * task.action_dim, "ball_positions": 10, "ball_velocities": 10}
+    if variant == "squeeze_target_balls":
+        widths["bad_balls"] = 5
+    assert {b.name: b.width for b in task.observation_layout.blocks} == widths
     assert task.action_dim == (1 if variant == "squeeze_single_wall" else 2)
     assert task.max_steps == (500 if variant == "squeeze_single_wall" else 300)
-    keys = set(env.observation_spec["metrics"].keys())
+    keys = set(task.metric_keys)
     assert "balls_in_net" in keys
     assert ({"good_in_net", "bad_in_net"} <= keys) == (variant == "squeeze_target_balls")
 
@@ -54,7 +55,7 @@ def test_zero_action_balls_float_and_nothing_leaves():
         td = zero_step(env, td)
     assert not env.solver.unstable.any()
     y = env.solver.body_state()["position"][..., 1]
-    surface = FLOOR + cfg.fluid_depth
+    surface = env.task.scene.floor + cfg.fluid_depth
     assert (y > surface - 3 * cfg.ball_radius).all() and (y < cfg.net_height).all(), y  # afloat, outside
     assert (td["metrics", "balls_in_net"] == 0).all()
     assert (td["reward"] == 0).all()
@@ -76,7 +77,7 @@ class _DropTask(SqueezeTask):
         layout, state = super().build_scene(rng)
         n = layout.bodies[0].n_particles
         x = state.x[:n]
-        state.x[:n] = x - x.mean(0) + np.array([self.config.net_center, 0.40], dtype=np.float32)
+        state.x[:n] = x - x.mean(0) + np.array([self.scene.net_center, 0.40], dtype=np.float32)
         return layout, state
 
 
@@ -84,7 +85,7 @@ def test_ball_dropped_above_the_net_is_counted_and_stays_counted():
     env = FluidSolidEnv(_DropTask(SqueezeConfig()), num_envs=1, seed=1)
     td = env.reset()
     assert td["metrics", "balls_in_net"].item() == 0
-    (lo_x, _), (hi_x, top) = env.task.config.net_interior
+    (lo_x, _), (hi_x, top) = env.task.scene.net_interior
     counts = []
     for _ in range(40):
         td = zero_step(env, td)
@@ -108,8 +109,10 @@ def test_target_balls_bad_vector_redrawn_per_reset():
     draws = []
     for _ in range(3):
         td = env.reset()
-        c = td["observation"][:, -5:].numpy()
+        c = td["observation"][:, env.task.observation_layout.slice("bad_balls")].numpy()
         assert set(np.unique(c)) <= {0.0, 1.0} and (c.sum(1) == 2).all()
+        np.testing.assert_array_equal(c.astype(bool), env.task.bad_balls)
+        env.task.bad_balls[:] = False  # a copy: the task's draw is untouched
         np.testing.assert_array_equal(c.astype(bool), env.task.bad_balls)
         draws.append(c)
     assert any(not np.array_equal(draws[0], d) for d in draws[1:])
@@ -142,6 +145,7 @@ def test_wrong_action_shape_raises():
     (dict(target_balls=True, n_bad=5), "n_bad"),
     (dict(target_balls=True, single_wall=True), "target_balls"),
     (dict(max_steps=0), "max_steps"),
+    (dict(max_speed=0.0), "max_speed"),
     (dict(net_height=0.05), "net_height"),
     (dict(ball_density=-1.0), "ball_density"),
     (dict(n_balls=40), "no room"),

@@ -70,7 +70,34 @@ def test_every_env_and_algo_composes_and_builds(env, algo):
     algorithm = make_algorithm(cfg, specs)
     assert algorithm.name == algo
     assert algorithm.num_steps == (0 if algo == "ppo" else cfg.algo.num_steps)
-    assert sum(p.numel() for p in algorithm.loss.parameters()) > 0
+    # and they run: one update on rows of the env's shapes moves the critic (and the actor)
+    from fsc_torchrl.training.update_benchmark import on_policy_rows, random_rows
+
+    before = algorithm.loss.state_dict()
+    before = {k: v.clone() for k, v in before.items()}
+    if algo == "ppo":
+        rows = on_policy_rows(algorithm, specs.observation_dim, num_rows=64)
+    else:
+        rows = random_rows(cfg, specs.observation_dim, specs.action_spec, algorithm.num_steps, num_rows=64)
+    scalars = algorithm.update(rows[: min(32, len(rows))])
+    assert scalars and all(torch.isfinite(torch.tensor(v)) for v in scalars.values()), scalars
+    changed = {k for k, v in algorithm.loss.state_dict().items() if k in before and not torch.equal(v, before[k])}
+    assert any("qvalue" in k or "critic" in k for k in changed), sorted(changed)[:5]
+    assert any("actor" in k for k in changed), sorted(changed)[:5]
+
+
+@pytest.mark.parametrize("env, features", [(name, "pooled") for name in ENVS] + [("scoop_balls", "none"),
+                                                                             ("pendulum", "none")])
+def test_specs_without_a_simulator_are_the_built_envs_specs(env, features):
+    """The networks are built from ``specs_from_config`` (no Taichi fields); the env a run then
+    builds, with its transforms, must have exactly those specs."""
+    from fsc_torchrl.training.environment import EnvSpecs, make_env
+
+    cfg = compose_config([f"env={env}", f"features={features}"])
+    expected = specs_from_config(cfg)
+    built = make_env(cfg, num_envs=2, seed=0)
+    assert EnvSpecs.from_env(built, cfg.env.max_steps) == expected
+    built.close()
 
 
 def test_presets_and_fedg_compose():
@@ -92,10 +119,59 @@ def test_presets_and_fedg_compose():
     (["collector.frames_per_batch=401"], "collector.frames_per_batch=401"),
     (["fedg=on", "algo=sac"], "algo='sac'"),
     (["replay.storage=tape"], "tape"),
+    (["algo=sac", "exploration=pink"], "exploration=pink: algo=sac explores by sampling"),
+    (["algo=ppo", "exploration=white"], "exploration=white: algo=ppo"),
+    (["optim.lr_actor=abc"], "optim.lr_actor must be a positive finite number, got 'abc'"),
+    (["optim.lr_critic=0"], "optim.lr_critic must be a positive finite number, got 0"),
+    (["optim.gamma=1.5"], "optim.gamma must be in (0, 1], got 1.5"),
+    (["optim.tau=-0.1"], "optim.tau must be in (0, 1]"),
+    (["optim.utd_ratio=x"], "optim.utd_ratio must be a positive finite number, got 'x'"),
+    (["optim.max_grad_norm=-1"], "optim.max_grad_norm"),
+    (["algo=sac", "algo.lr_alpha=none"], "algo.lr_alpha"),
+    (["optim.batch_size=many"], "optim.batch_size must be a positive integer, got 'many'"),
+    (["collector.init_random_frames=abc"], "collector.init_random_frames=abc"),
+    (["exploration.sigma=0"], "exploration.sigma"),
 ])
 def test_bad_config_names_the_bad_value(overrides, message):
-    with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace("]", r"\]")):
         validate_config(compose_config(overrides))
+
+
+@pytest.mark.parametrize("env, algo, features, exploration", [
+    ("squeeze_double_walls", "two_step_sd3", "pooled", "pink"),
+    ("pendulum", "td3", "none", "pink"),
+    ("pendulum", "sac", "none", "policy"),
+    ("scoop_balls", "ppo", "pooled", "policy"),
+])
+def test_auto_defaults_resolve_per_env_and_algo(env, algo, features, exploration):
+    """features=auto and exploration=auto (the defaults) become what the env and algo can use,
+    and the choices record what they became (a resumed run and the reports see the real kind)."""
+    cfg = compose_config([f"env={env}", f"algo={algo}", "features.grid=2", "exploration.sigma=0.2"])
+    validate_config(cfg)
+    assert cfg.features.kind == cfg.choices.features == features
+    assert cfg.exploration.kind == cfg.choices.exploration == exploration
+    if features == "pooled":
+        assert cfg.features.grid == 2  # the auto entries' overrides are kept
+    if exploration == "pink":
+        assert cfg.exploration.sigma == 0.2 and cfg.exploration.beta == 1.0
+    specs = specs_from_config(cfg)
+    make_algorithm(cfg, specs)
+
+
+def test_wandb_offline_run_holds_the_runs_scalars(tmp_path, monkeypatch):
+    """logger=wandb writes an offline W&B run (for `wandb sync`) beside the CSV logs, with the
+    config and the logged scalars in it."""
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    run_dir = tmp_path / "run"
+    summary = train(tiny(run_dir, "algo=td3", "logger=wandb", "collector.total_frames=400"))
+    runs = list((run_dir / "wandb").glob("offline-run-*"))
+    assert len(runs) == 1, list((run_dir / "wandb").iterdir())
+    records = list(runs[0].glob("run-*.wandb"))
+    assert records and records[0].stat().st_size > 0
+    data = records[0].read_bytes()  # protobuf records: the keys and config entries are plain strings
+    for key in (b"eval/return", b"loss/qvalue", b"td3", b"utd_ratio"):
+        assert key in data, key
+    assert summary["frames"] == 400
 
 
 def test_features_need_a_fluid_env(tmp_path):
@@ -145,7 +221,7 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
 
     results = evaluate(eval_config(checkpoint=str(run_dir), episodes=2, num_envs=2, out_dir=str(tmp_path / "eval")))
     assert results["training_frames"] == 800 and results["episodes"] == 2
-    assert set(results["paper_metrics"]) == {"Reward", "#Steps"}
+    assert set(results["paper_metrics"]) == {"Reward", "Length"}
     bias = results["estimation_bias"]
     assert bias["mean"] == pytest.approx(bias["q_estimate"]["mean"] - bias["mc_return"]["mean"], rel=1e-4, abs=1e-3)
     assert (tmp_path / "eval" / "results.md").read_text().count("|") > 4
@@ -181,7 +257,8 @@ def test_missing_tensorboard_is_a_clear_error(tmp_path):
         Trainer(tiny(tmp_path / "tb", "logger=tensorboard"))
 
 
-def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path, signum):
     full = train(tiny(tmp_path / "full", "collector.total_frames=800"))
 
     kept = {}
@@ -190,7 +267,14 @@ def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
         if trainer.counters.frames == INTERRUPT_AT:
             kept["obs"] = trainer.buffers["task"][: len(trainer.buffers["task"])]["observation"].clone()
             kept["pending"] = trainer.builder.pending
-            os.kill(os.getpid(), signal.SIGINT)  # handled by the trainer: checkpoint, then stop
+            # what the checkpoint must bring back: weights, optimiser moments, every RNG stream
+            kept["loss"] = {k: v.clone() for k, v in trainer.algorithm.loss.state_dict().items()}
+            kept["optim"] = {k: _clone_state(o.state_dict()) for k, o in trainer.algorithm.optimizers.items()}
+            kept["updates"] = trainer.algorithm.num_updates
+            kept["torch_rng"] = torch.get_rng_state()
+            kept["generators"] = {k: g.get_state() for k, g in trainer._generators().items()}
+            kept["noise"] = _clone_state(trainer.noise.state_dict())
+            os.kill(os.getpid(), signum)  # handled by the trainer: checkpoint, then stop
 
     part = train(tiny(tmp_path / "part", "collector.total_frames=800"), on_batch=interrupt)
     assert part["interrupted"] and part["frames"] == INTERRUPT_AT
@@ -199,6 +283,19 @@ def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
     cfg = resume_config(tiny(tmp_path / "part", f"resume={tmp_path / 'part'}"))
     trainer = Trainer(cfg)
     assert trainer.counters.frames == INTERRUPT_AT
+    restored = trainer.algorithm.loss.state_dict()
+    assert restored.keys() == kept["loss"].keys()
+    for key, value in kept["loss"].items():
+        assert torch.equal(restored[key], value), key
+    for name, state in kept["optim"].items():
+        _assert_same_state(trainer.algorithm.optimizers[name].state_dict(), state, f"optimizer {name}")
+    assert trainer.algorithm.num_updates == kept["updates"] > 0
+    assert torch.equal(torch.get_rng_state(), kept["torch_rng"])
+    generators = {k: g.get_state() for k, g in trainer._generators().items()}
+    assert generators.keys() == kept["generators"].keys() and generators
+    for key, state in kept["generators"].items():
+        assert torch.equal(generators[key], state), key
+    _assert_same_state(trainer.noise.state_dict(), kept["noise"], "noise")
     buffer = trainer.buffers["task"]
     # the same rows, plus the pending ones the builder completes (the envs restart their episodes)
     assert len(buffer) == len(kept["obs"]) + kept["pending"]
@@ -209,6 +306,43 @@ def test_interrupted_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
     assert not resumed["interrupted"]
     steps, _ = read_scalar(tmp_path / "part", "train/updates")
     assert list(steps) == list(range(100, 801, 100))  # one entry per batch, none lost or repeated
+
+
+def _clone_state(state):
+    if isinstance(state, torch.Tensor):
+        return state.clone()
+    if isinstance(state, dict):
+        return {k: _clone_state(v) for k, v in state.items()}
+    if isinstance(state, (list, tuple)):
+        return type(state)(_clone_state(v) for v in state)
+    return state
+
+
+def _assert_same_state(actual, expected, where):
+    if isinstance(expected, torch.Tensor):
+        assert torch.equal(actual, expected), where
+    elif isinstance(expected, dict):
+        assert actual.keys() == expected.keys(), where
+        for k in expected:
+            _assert_same_state(actual[k], expected[k], f"{where}.{k}")
+    elif isinstance(expected, (list, tuple)):
+        assert len(actual) == len(expected), where
+        for i, (a, e) in enumerate(zip(actual, expected)):
+            _assert_same_state(a, e, f"{where}[{i}]")
+    else:
+        assert actual == expected, where
+
+
+def test_a_second_signal_stops_at_once():
+    """The first SIGINT/SIGTERM asks for a checkpoint and a clean stop; a second one stops now."""
+    from fsc_torchrl.training.interrupt import StopRequest
+
+    with StopRequest() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert stop.requested and stop.signal_name == "SIGTERM"
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+    assert signal.getsignal(signal.SIGINT) is not stop._handle  # the previous handlers are back
 
 
 def test_a_run_dir_takes_one_trainer_at_a_time(tmp_path):
@@ -255,29 +389,30 @@ def test_truncated_checkpoint_is_detected_and_the_previous_one_kept(tmp_path, ca
 
 
 def test_recipes_train_evaluate_report(tmp_path):
-    """The Hydra entry points, as a user runs them."""
+    """The Hydra entry points, as a user runs them (from another folder: nothing is written into the
+    checkout, Hydra's own output folders included)."""
     run_dir = tmp_path / "recipe_run"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    subprocess.run([sys.executable, "recipes/train.py", *TINY, "collector.total_frames=300", "plot=true",
-                    f"run_dir={run_dir}"], cwd=ROOT, env=env, check=True, capture_output=True)
+    subprocess.run([sys.executable, str(ROOT / "recipes" / "train.py"), *TINY, "collector.total_frames=300", "plot=true",
+                    f"run_dir={run_dir}"], cwd=tmp_path, env=env, check=True, capture_output=True)
     assert (run_dir / "learning_curve.png").stat().st_size > 0
-    out = subprocess.run([sys.executable, "recipes/evaluate.py", f"checkpoint={run_dir}", "episodes=1", "num_envs=1",
-                          f"out_dir={tmp_path / 'eval'}"], cwd=ROOT, env=env, check=True, capture_output=True, text=True)
-    assert "| Reward | #Steps | Q bias |" in out.stdout
+    out = subprocess.run([sys.executable, str(ROOT / "recipes" / "evaluate.py"), f"checkpoint={run_dir}", "episodes=1", "num_envs=1",
+                          f"out_dir={tmp_path / 'eval'}"], cwd=tmp_path, env=env, check=True, capture_output=True, text=True)
+    assert "| Reward | Length | Q bias |" in out.stdout
     report = tmp_path / "report"
-    subprocess.run([sys.executable, "recipes/report.py", f"runs=[{tmp_path}/recipe_*]", f"out_dir={report}"],
-                   cwd=ROOT, env=env, check=True, capture_output=True)
+    subprocess.run([sys.executable, str(ROOT / "recipes" / "report.py"), f"runs=[{tmp_path}/recipe_*]", f"out_dir={report}"],
+                   cwd=tmp_path, env=env, check=True, capture_output=True)
     assert (report / "convergence_pendulum.png").stat().st_size > 0
     assert "two_step_sd3" in (report / "comparison.md").read_text()
 
 
 # -- a benchmark env ---------------------------------------------------------------------------------
 def test_tiny_scoop_run_with_fedg_and_baselines(tmp_path):
-    """Two batches of scoop_balls (small) through the whole pipeline, FEDG on; then the heuristic
+    """Two batches of scoop_balls (small) through the whole pipeline; then the heuristic
     with a GIF, and the clear error of an encoder evaluated at another quality."""
     run_dir = tmp_path / "scoop"
     cfg = compose_config([
-        "env=scoop_balls", "algo=two_step_sd3", "fedg=on", "features=pooled", "env.max_steps=10",
+        "env=scoop_balls", "algo=two_step_sd3", "features=pooled", "env.max_steps=10",
         "collector.num_envs=2", "collector.frames_per_batch=20", "collector.total_frames=40",
         "collector.init_random_frames=20", "network.hidden=[32,32]", "target_samples=4", "optim.batch_size=16",
         "optim.utd_ratio=0.5", "eval.episodes=2", "eval.num_envs=2", "eval.every_frames=1000",
@@ -286,7 +421,7 @@ def test_tiny_scoop_run_with_fedg_and_baselines(tmp_path):
     summary = train(cfg)
     assert summary["frames"] == 40 and summary["updates"] == 10
     assert "balls_in_spoon" in summary["metrics"] and "#Balls" in summary["paper_metrics"]
-    assert summary["replay_size"] == 80  # D and D_Omega (r_Omega = 0 everywhere: every row goes to both)
+    assert summary["replay_size"] == 40
 
     heuristic = evaluate(eval_config(policy="heuristic", env_name="scoop_balls", episodes=2, num_envs=2,
                                      env={"quality": None, "max_steps": 10}, video_width=64, fast_compile=True,
@@ -300,6 +435,39 @@ def test_tiny_scoop_run_with_fedg_and_baselines(tmp_path):
 
     with pytest.raises(ValueError, match="features=none or pooled"):
         make_env(encoder, num_envs=1, seed=0, quality="paper")
+
+
+# -- FEDG ----------------------------------------------------------------------------------------------
+def test_fedg_through_the_trainer_on_a_task_with_a_subgoal(tmp_path):
+    """fedg=on on the sanity task with a sub-goal region (Pendulum, pole within 0.5 rad of upright):
+    every row goes to D with guide bit 0, the rows whose state lies outside Omega also to D_Omega
+    with guide bit 1 and the sub-goal reward, and the batches mix both."""
+    from fsc_torchrl.training.trainer import GUIDE_BUFFER, TASK_BUFFER
+
+    trainer = Trainer(tiny(tmp_path / "run", "env=pendulum_subgoal", "fedg=on", "algo=two_step_sd3"))
+    assert trainer.specs.has_subgoal_reward
+    summary = trainer.run()
+    assert summary["frames"] == 600 and summary["updates"] == 200
+    task = trainer.buffers[TASK_BUFFER][:]
+    guide = trainer.buffers[GUIDE_BUFFER][:]
+    assert len(task) == 600 and summary["replay_size"] == len(task) + len(guide)
+    in_omega = task["subgoal_reward"].reshape(-1) != 0
+    assert 0 < in_omega.sum() < len(task)  # random swings visit Omega, and leave it
+    assert len(guide) == int((~in_omega).sum())
+    assert (task["guide_bit"] == 0).all() and (guide["guide_bit"] == 1).all()
+    assert (guide["subgoal_reward"] == 0).all()  # D_Omega: states outside Omega only
+    torch.testing.assert_close(guide["next", "reward"], guide["next", "subgoal_reward"].reshape(guide["next", "reward"].shape))
+    assert set(guide["next", "reward"].unique().tolist()) <= {0.0, torch.tensor(0.05).item()}
+    mixed = trainer.sampler.sample(32)
+    assert len(mixed) == 32 and int(mixed["guide_bit"].sum()) == 16  # fedg.ratio 1:1
+    trainer.sampler.batch_per_buffer = True  # the authors' 2 x batch_size rows per update
+    both = trainer.sampler.sample(32)
+    assert len(both) == 64 and int(both["guide_bit"].sum()) == 32
+
+
+def test_fedg_on_a_task_without_a_subgoal_names_the_env(tmp_path):
+    with pytest.raises(ValueError, match="env 'pendulum' defines none"):
+        Trainer(tiny(tmp_path / "run", "fedg=on"))
 
 
 # -- baselines and shipped controllers ------------------------------------------------------------

@@ -1,5 +1,5 @@
 # Light rigid balls rise from rest through still fluid, vs the ideal inviscid 2D cylinder, at two grid
-# resolutions and with both rigid-fluid couplings (fsc_torchrl.sim.validation.buoyant_rise). Documents a
+# resolutions and with both rigid-fluid couplings (fsc_torchrl.validation.buoyant_rise). Documents a
 # known limit: with the shared coupling a ball 1-3 cells in radius drags fluid nodes with it and rises far
 # slower than the ideal (near a tracer); two_phase about twice as fast. ~50 s, one core.
 name: buoyant_rise

@@ -1,5 +1,5 @@
 # Martin & Moyce (1952) dam break, n^2 = 2: a water column a wide and 2a high collapses in the
-# corner of a 2D tank (fsc_torchrl.sim.validation.dam_break). ~1 min on one CPU core.
+# corner of a 2D tank (fsc_torchrl.validation.dam_break). ~1 min on one CPU core.
 name: dam_break
 cells_per_a: 64          # grid cells across the column width a (4 particles per cell)
 duration_s: 0.3          # s (T = t sqrt(2g/a) up to 5.6)

@@ -1,5 +1,5 @@
 # Flat boxes (width = 2 x height) of density ratio 0.3/0.5/0.8 floating in 2D and 3D pools
-# (fsc_torchrl.sim.validation.flotation). ~2 min (2D) + ~3 min (3D) on two CPU cores.
+# (fsc_torchrl.validation.flotation). ~2 min (2D) + ~3 min (3D) on two CPU cores.
 name: flotation
 dims: [2, 3]
 density_ratios: [0.3, 0.5, 0.8]

@@ -1,5 +1,5 @@
 # Still water settling in a 2D tank: pressure profile vs rho g (H - y), exact mass conservation,
-# kinetic-energy decay (fsc_torchrl.sim.validation.hydrostatic). ~15 s on one CPU core.
+# kinetic-energy decay (fsc_torchrl.validation.hydrostatic). ~15 s on one CPU core.
 name: hydrostatic
 cells_per_depth: 40      # grid cells over the water depth
 dim: 2

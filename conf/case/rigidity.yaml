@@ -1,5 +1,5 @@
 # A heavy shape-matched cross spinning and sinking in a pool keeps every pairwise particle
-# distance (fsc_torchrl.sim.validation.rigidity). ~1-2 min on one CPU core.
+# distance (fsc_torchrl.validation.rigidity). ~1-2 min on one CPU core.
 name: rigidity
 dims: [2, 3]
 cells_per_size: 12       # 2D: grid cells over the cross's arm length

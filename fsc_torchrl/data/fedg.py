@@ -25,7 +25,8 @@ from collections.abc import Callable, Sequence
 import torch
 from tensordict import NestedKey, TensorDictBase
 
-from ..modules.fedg import GUIDE_BIT_KEY, SUBGOAL_REWARD_KEY, subgoal_reached
+from .. import keys
+from ..keys import subgoal_reached
 
 NEXT = "next"
 #: the paper's curriculum switch: low-level reward for the first 25% of the steps
@@ -86,8 +87,8 @@ class FEDGRouter:
         self,
         *,
         reward_key: NestedKey = "reward",
-        subgoal_reward_key: NestedKey = SUBGOAL_REWARD_KEY,
-        guide_bit_key: NestedKey = GUIDE_BIT_KEY,
+        subgoal_reward_key: NestedKey = keys.SUBGOAL_REWARD,
+        guide_bit_key: NestedKey = keys.GUIDE_BIT,
         subgoal_atol: float = 0.0,
         subgoal_terminates: bool = False,
         terminated_key: NestedKey = "terminated",
@@ -165,6 +166,9 @@ class MixedReplaySampler:
 
     Keyword Args:
         ratio: ``(task, guide)`` weights of the batch split. Default ``(1, 1)``.
+        batch_per_buffer: draw ``batch_size`` rows from *each* buffer (a batch of twice the
+            size; ``ratio`` unused), as the authors' code (256 from D and 256 from D_Ω per
+            update). Default False: one ``batch_size`` batch split by ``ratio``.
 
     While D_Ω is still empty the whole batch comes from D (and vice versa).
 
@@ -173,12 +177,16 @@ class MixedReplaySampler:
     D : D_Ω ratio, and it tags rows with buffer ids instead of returning one flat batch.
     """
 
-    def __init__(self, task_buffer, guide_buffer, *, ratio: Sequence[float] = (1.0, 1.0)) -> None:
+    def __init__(self, task_buffer, guide_buffer, *, ratio: Sequence[float] = (1.0, 1.0),
+                 batch_per_buffer: bool = False) -> None:
         if len(ratio) != 2 or min(ratio) < 0 or sum(ratio) <= 0:
             raise ValueError(f"ratio must be two non-negative weights, not both 0, got {tuple(ratio)!r}")
+        if not isinstance(batch_per_buffer, bool):
+            raise ValueError(f"batch_per_buffer must be true or false, got {batch_per_buffer!r}")
         self.task_buffer = task_buffer
         self.guide_buffer = guide_buffer
         self.ratio = (float(ratio[0]), float(ratio[1]))
+        self.batch_per_buffer = batch_per_buffer
 
     def split_batch(self, batch_size: int) -> tuple[int, int]:
         """``(from D, from D_Ω)`` for a batch of ``batch_size`` rows."""
@@ -187,6 +195,8 @@ class MixedReplaySampler:
         has_task, has_guide = len(self.task_buffer) > 0, len(self.guide_buffer) > 0
         if not (has_task or has_guide):
             raise ValueError("both replay buffers are empty")
+        if self.batch_per_buffer:
+            return (batch_size if has_task else 0), (batch_size if has_guide else 0)
         task_weight = self.ratio[0] if has_task else 0.0
         guide_weight = self.ratio[1] if has_guide else 0.0
         if task_weight + guide_weight == 0:
@@ -224,7 +234,7 @@ class CurriculumReward:
         switch_fraction: float = DEFAULT_CURRICULUM_FRACTION,
         *,
         reward_key: NestedKey = "reward",
-        subgoal_reward_key: NestedKey = SUBGOAL_REWARD_KEY,
+        subgoal_reward_key: NestedKey = keys.SUBGOAL_REWARD,
     ) -> None:
         if total_frames <= 0:
             raise ValueError(f"total_frames must be > 0, got {total_frames!r}")
@@ -265,7 +275,7 @@ class RewardMerge:
         subgoal_weight: float = 1.0,
         *,
         reward_key: NestedKey = "reward",
-        subgoal_reward_key: NestedKey = SUBGOAL_REWARD_KEY,
+        subgoal_reward_key: NestedKey = keys.SUBGOAL_REWARD,
     ) -> None:
         self.subgoal_weight = float(subgoal_weight)
         self.reward_key = _as_tuple(reward_key)

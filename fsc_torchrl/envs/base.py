@@ -24,7 +24,7 @@ TensorDict keys (each ``[num_envs, ...]``):
 
 import abc
 from dataclasses import dataclass
-from typing import Dict, Optional, Sequence
+from typing import Dict, Mapping, Optional, Sequence
 
 import numpy as np
 import torch
@@ -32,6 +32,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from .. import keys
 from ..sim import MPMSolver, SceneLayout, SolverConfig
 
 
@@ -54,6 +55,15 @@ class FluidTask(abc.ABC):
     max_steps: int
     #: names of the per-step metrics, in the order reported
     metric_keys: Sequence[str] = ()
+    #: env quality (the ``quality`` option) -> resolution factor of the task's scene; each family
+    #: sets its own (:func:`fsc_torchrl.features.pretrained.qualities` reads them)
+    QUALITIES: Mapping[str, float] = {}
+    #: the key of the task's scripted baseline in :data:`fsc_torchrl.envs.heuristics.HEURISTICS`
+    #: (None: it has none)
+    heuristic_name: Optional[str] = None
+    #: whether the task has a sub-goal region Omega (FEDG): its :meth:`evaluate` then returns
+    #: ``subgoal_reward``; without one the env's ``subgoal_reward`` is 0 and fedg=on is refused
+    defines_subgoal: bool = False
 
     @property
     @abc.abstractmethod
@@ -87,6 +97,38 @@ class FluidTask(abc.ABC):
         """Observation, reward, termination and metrics of every env after a step (or reset)."""
 
 
+def field_shape(task: FluidTask, layout: SceneLayout) -> tuple:
+    """``(dim, *grid)`` of the task's ``fluid_velocity`` (its ``sample_res``, else the simulation grid)."""
+    res = tuple(task.sample_res) if task.sample_res is not None else tuple(layout.domain.res)
+    return (layout.domain.dim,) + res
+
+
+def task_specs(task: FluidTask, layout: SceneLayout, batch_size=(), device="cpu") -> Dict[str, Composite]:
+    """The specs of a :class:`FluidSolidEnv` over ``task`` (``observation``, ``action``, ``reward``,
+    ``done``) for ``batch_size``: the env's own specs, and with ``batch_size=()`` the unbatched
+    ones a run's networks are built from without a simulator."""
+    b = tuple(batch_size)
+    scalar = lambda: Unbounded(shape=(*b, 1), dtype=torch.float32, device=device)
+    observation = Composite(
+        {
+            keys.OBSERVATION: Unbounded(shape=(*b, task.observation_dim), dtype=torch.float32, device=device),
+            keys.FLUID_VELOCITY: Unbounded(shape=(*b, *field_shape(task, layout)), dtype=torch.float32,
+                                           device=device),
+            keys.SUBGOAL_REWARD: scalar(),
+            keys.METRICS: Composite({k: scalar() for k in (keys.UNSTABLE,) + tuple(task.metric_keys)}, shape=b,
+                                    device=device),
+        },
+        shape=b, device=device,
+    )
+    flag = lambda: Categorical(2, shape=(*b, 1), dtype=torch.bool, device=device)
+    return {
+        "observation": observation,
+        "action": Bounded(low=-1.0, high=1.0, shape=(*b, task.action_dim), dtype=torch.float32, device=device),
+        "reward": Unbounded(shape=(*b, 1), dtype=torch.float32, device=device),
+        "done": Composite(done=flag(), terminated=flag(), truncated=flag(), shape=b, device=device),
+    }
+
+
 class FluidSolidEnv(EnvBase):
     """Batched TorchRL env over one :class:`FluidTask`.
 
@@ -116,25 +158,18 @@ class FluidSolidEnv(EnvBase):
         self.solver = MPMSolver(layout, task.solver_config(), self.num_envs, sample_res=task.sample_res)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._field = torch.zeros(self.solver.sampler.shape, dtype=torch.float32)
+        if tuple(self._field.shape) != (self.num_envs, *field_shape(task, layout)):  # the specs' promise
+            raise RuntimeError(f"the solver samples fields of shape {tuple(self._field.shape)}, the task's "
+                               f"specs promise {(self.num_envs, *field_shape(task, layout))}")
         self._make_spec()
 
     # -- specs --------------------------------------------------------------------------------
     def _make_spec(self) -> None:
-        b = self.batch_size
-        scalar = lambda: Unbounded(shape=(*b, 1), dtype=torch.float32, device=self.device)
-        self.observation_spec = Composite(
-            observation=Unbounded(shape=(*b, self.task.observation_dim), dtype=torch.float32, device=self.device),
-            fluid_velocity=Unbounded(shape=tuple(self._field.shape), dtype=torch.float32, device=self.device),
-            subgoal_reward=scalar(),
-            metrics=Composite({k: scalar() for k in ("unstable",) + tuple(self.task.metric_keys)}, shape=b,
-                              device=self.device),
-            shape=b, device=self.device,
-        )
-        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(*b, self.task.action_dim), dtype=torch.float32,
-                                   device=self.device)
-        self.reward_spec = Unbounded(shape=(*b, 1), dtype=torch.float32, device=self.device)
-        flag = lambda: Categorical(2, shape=(*b, 1), dtype=torch.bool, device=self.device)
-        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=b, device=self.device)
+        specs = task_specs(self.task, self.layout, self.batch_size, self.device)
+        self.observation_spec = specs["observation"]
+        self.action_spec = specs["action"]
+        self.reward_spec = specs["reward"]
+        self.done_spec = specs["done"]
 
     # -- seeding ------------------------------------------------------------------------------
     def _seed_envs(self, seed: Optional[int]) -> None:
@@ -196,15 +231,18 @@ class FluidSolidEnv(EnvBase):
         self.solver.velocity_field(self._field.numpy())
         as_col = lambda x: torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.device).reshape(
             self.num_envs, 1)
-        metrics = {"unstable": as_col(self.solver.unstable)}
+        metrics = {keys.UNSTABLE: as_col(self.solver.unstable)}
         metrics.update({k: as_col(out.metrics[k]) for k in self.task.metric_keys})
+        if (out.subgoal_reward is not None) != self.task.defines_subgoal:
+            raise RuntimeError(f"{type(self.task).__name__}.defines_subgoal is {self.task.defines_subgoal} but its "
+                               f"evaluate() returned subgoal_reward={'None' if out.subgoal_reward is None else 'an array'}")
         subgoal = out.subgoal_reward if out.subgoal_reward is not None else np.zeros(self.num_envs)
         return TensorDict(
             {
-                "observation": torch.as_tensor(np.asarray(out.observation, dtype=np.float32), device=self.device),
-                "fluid_velocity": self._field.to(self.device, copy=True),
-                "subgoal_reward": as_col(subgoal),
-                "metrics": TensorDict(metrics, batch_size=self.batch_size, device=self.device),
+                keys.OBSERVATION: torch.as_tensor(np.asarray(out.observation, dtype=np.float32), device=self.device),
+                keys.FLUID_VELOCITY: self._field.to(self.device, copy=True),
+                keys.SUBGOAL_REWARD: as_col(subgoal),
+                keys.METRICS: TensorDict(metrics, batch_size=self.batch_size, device=self.device),
             },
             batch_size=self.batch_size, device=self.device,
         )

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from .. import keys
 from .registry import ENVS, make_env
 
 
@@ -39,9 +40,9 @@ class FluidSolidGymEnv(gymnasium.Env):
         self._td = None
 
     def _out(self, td):
-        info = {k: float(v) for k, v in td["metrics"].items()}
-        info["subgoal_reward"] = float(td["subgoal_reward"])
-        return td["observation"][0].numpy().astype(np.float32), info
+        info = {k: float(v) for k, v in td[keys.METRICS].items()}
+        info[keys.SUBGOAL_REWARD] = float(td[keys.SUBGOAL_REWARD])
+        return td[keys.OBSERVATION][0].numpy().astype(np.float32), info
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)

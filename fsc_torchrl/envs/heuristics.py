@@ -1,4 +1,7 @@
-"""Scripted baseline policies, one per task family.
+"""Scripted baseline policies, one per task family (and one for scoop target balls).
+
+Each task names its own in ``heuristic_name``, a key of :data:`HEURISTICS`; :func:`make_heuristic`
+looks it up.
 
 A heuristic is a TorchRL-style policy: called on a TensorDict it writes ``"action"``. It reads
 the env it was built for (its task geometry and each env's episode step), so it is a baseline
@@ -197,20 +200,20 @@ class SqueezeHeuristic:
 
     def actions(self) -> np.ndarray:
         task, solver = self.task, self.env.solver
-        cfg = task.config
+        cfg, scene = task.config, task.scene
         pos = solver.body_state()["position"]  # [B, n, 2]
         b = solver.num_envs
         in_net = task.in_net if task.in_net is not None else np.zeros(pos.shape[:2], dtype=bool)
-        (lo, _), (hi, _) = cfg.net_interior
-        r = cfg.ball_radius
+        (lo, _), (hi, _) = scene.net_interior
+        r = scene.ball_radius
         over = (pos[..., 0] > lo + 0.5 * r) & (pos[..., 0] < hi - 0.5 * r) & ~in_net
-        squeezing = np.ones((b, cfg.n_walls), dtype=bool)  # which walls squeeze when not releasing
+        squeezing = np.ones((b, scene.n_walls), dtype=bool)  # which walls squeeze when not releasing
         bad = task.bad_balls
         if bad is None:
             release = over.any(axis=1)
         else:
             release = (over & ~bad).any(axis=1) & ~(over & bad).any(axis=1)
-            if cfg.n_walls == 2:
+            if scene.n_walls == 2:
                 x, out = pos[..., 0], ~in_net
                 good, bad_out = out & ~bad, out & bad
                 good_x = (x * good).sum(axis=1) / np.maximum(good.sum(axis=1), 1)
@@ -221,24 +224,24 @@ class SqueezeHeuristic:
         # inward speed per wall (+ = inward): release slowly, else squeeze or open at full speed
         inward_speed = np.where(release[:, None], -self.release_speed,
                                 np.where(squeezing, cfg.max_speed, -cfg.max_speed))
-        inward = np.array([1.0, -1.0][: cfg.n_walls])  # +x is inward for the left wall, -x for the right
+        inward = np.array([1.0, -1.0][: scene.n_walls])  # +x is inward for the left wall, -x for the right
         target = inward_speed * inward[None, :]
         accel = (target - solver.wall_state()["velocity"]) / (self.response_steps * solver.config.control_dt)
-        return np.clip(accel / cfg.accel_scale, -1.0, 1.0).astype(np.float32).reshape(b, cfg.n_walls)
+        return np.clip(accel / cfg.accel_scale, -1.0, 1.0).astype(np.float32).reshape(b, scene.n_walls)
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         return td.set("action", torch.as_tensor(self.actions(), device=td.device))
 
 
-HEURISTICS = {"scoop": ScoopHeuristic, "squeeze": SqueezeHeuristic}
+#: heuristic name -> policy class; a task names its own in ``heuristic_name``
+HEURISTICS = {"scoop": ScoopHeuristic, "scoop_target": ScoopTargetHeuristic, "squeeze": SqueezeHeuristic}
 
 
 def make_heuristic(env: FluidSolidEnv):
-    """The scripted policy of ``env``'s task family."""
-    family = type(env.task).__module__.rsplit(".", 1)[-1]
-    if family == "scoop" and env.task.config.target_balls:
-        return ScoopTargetHeuristic(env)
-    try:
-        return HEURISTICS[family](env)
-    except KeyError:
-        raise ValueError(f"no heuristic for task family {family!r}; have: {sorted(HEURISTICS)}") from None
+    """The scripted policy that ``env``'s task names (its ``heuristic_name``, a key of
+    :data:`HEURISTICS`); ValueError listing them for a task that names none or an unknown one."""
+    name = env.task.heuristic_name
+    if name not in HEURISTICS:
+        raise ValueError(f"no heuristic for task {type(env.task).__name__} (heuristic_name={name!r}); "
+                         f"have: {sorted(HEURISTICS)}")
+    return HEURISTICS[name](env)

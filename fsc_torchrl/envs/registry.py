@@ -11,7 +11,9 @@ from .base import FluidSolidEnv
 from .scoop import ScoopConfig, ScoopTask
 from .squeeze import SqueezeConfig, SqueezeTask
 
-#: task family -> (config dataclass, task class); a conf/env file names its family as ``task``
+#: task family -> (config dataclass, task class); a conf/env file names its family as ``task``.
+#: Each task class names its env qualities (``QUALITIES``) and its scripted baseline
+#: (``heuristic_name``, a key of :data:`fsc_torchrl.envs.heuristics.HEURISTICS`).
 TASK_FAMILIES = {
     "scoop": (ScoopConfig, ScoopTask),
     "squeeze": (SqueezeConfig, SqueezeTask),

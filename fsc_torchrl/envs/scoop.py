@@ -20,12 +20,17 @@ squared and exp(-|.|^2) with squared norms (the code: count^1.5, unsquared dista
 matching (the code's balls are soft, ``rigid_balls=False`` gives elastic balls); ball masses are
 density x area (the code's fixed particle volume made them ~2.5x heavier, so they sank; here
 balls of density 1.8 float on fluid of 3.2, "balls floating in a tank"); every random draw is
-seeded. Observation: ball positions, 0.1 x ball velocities, spoon ``[cx, cy, 0.1 angle, 0.1 vx,
-0.1 vy, 0.1 omega]`` (the code's scales), then c for the target variant. Episodes: 150 steps,
-time limit = truncation. Both variants share scoop balls' scene (spoon, fluid, densities); the
-target variant starts the fluid at rest, as the authors' scoop-good-balls code does (A.3): in
-a tank sloshing at up to 2 m/s the balls are carried about almost like tracers, and picking
-out the good ones becomes a matter of luck.
+seeded. Observation (blocks of :attr:`ScoopTask.observation_layout`): ``ball_positions``,
+``ball_velocities`` (0.1 x, :data:`~fsc_torchrl.envs.ball_tasks.BALL_VELOCITY_SCALE`), ``spoon``
+``[cx, cy, 0.1 angle, 0.1 vx, 0.1 vy, 0.1 omega]`` (the code's scales), then ``bad_balls`` (c) for
+the target variant. Episodes: 150 steps, time limit = truncation. Both variants share scoop
+balls' scene (spoon, fluid, densities); the target variant starts the fluid at rest, as the
+authors' scoop-good-balls code does (A.3): in a tank sloshing at up to 2 m/s the balls are
+carried about almost like tracers, and picking out the good ones becomes a matter of luck. The
+bad balls are drawn as in every ball task (:mod:`fsc_torchrl.envs.ball_tasks`).
+
+Scripted baselines: :class:`fsc_torchrl.envs.heuristics.ScoopHeuristic` and, for target balls,
+:class:`~fsc_torchrl.envs.heuristics.ScoopTargetHeuristic` (see ``ScoopTask.heuristic_name``).
 """
 
 from dataclasses import dataclass, replace
@@ -35,10 +40,12 @@ import numpy as np
 
 from ..sim import ElasticMaterial, MPMSolver, SolverConfig
 from ..sim.scenes import ScoopScene
-from .base import FluidTask, TaskOutput
+from .ball_tasks import BallTask, ObservationBlock, ObservationLayout, ball_blocks, ball_observation, check_n_bad, \
+    quality_factor
+from .base import TaskOutput
 
-QUALITIES = {"paper": 2.0, "small": 1.0}  #: resolution factor of each env quality (128^2, 64^2)
 TARGET_BALL_CENTERS = tuple((0.15 + 0.1 * k, 0.35) for k in range(8))  #: m, reference A.3
+SPOON_OBSERVATION_SCALE = 0.1  #: the spoon's angle (rad) and velocities (m/s, rad/s) are observed x 0.1 (the code's)
 
 
 @dataclass
@@ -63,10 +70,9 @@ class ScoopConfig:
     slab_speed: Optional[float] = None
 
     def __post_init__(self):
-        if self.quality not in QUALITIES:
-            raise ValueError(f"unknown quality {self.quality!r}; valid: {sorted(QUALITIES)}")
-        if self.target_balls and not 0 < self.n_bad < len(TARGET_BALL_CENTERS):
-            raise ValueError(f"n_bad must be in 1..{len(TARGET_BALL_CENTERS) - 1}, got {self.n_bad}")
+        quality_factor(self.quality)
+        if self.target_balls:
+            check_n_bad(self.n_bad, len(TARGET_BALL_CENTERS))
         if int(self.max_steps) != self.max_steps or self.max_steps < 1:
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
         if self.slab_speed is None:
@@ -75,49 +81,37 @@ class ScoopConfig:
             raise ValueError(f"slab_speed must be >= 0 (m/s), got {self.slab_speed!r}")
 
 
-class ScoopTask(FluidTask):
+class ScoopTask(BallTask):
     def __init__(self, config: ScoopConfig = ScoopConfig()):
         self.config = config
         soft = None if config.rigid_balls else ElasticMaterial(
             density=config.ball_density, youngs_modulus=config.soft_ball_youngs_modulus, poisson_ratio=0.2)
-        scene = ScoopScene(quality=QUALITIES[config.quality], ball_density=config.ball_density, soft_balls=soft,
+        scene = ScoopScene(quality=quality_factor(config.quality), ball_density=config.ball_density, soft_balls=soft,
                            slab_speed=float(config.slab_speed))
         if config.target_balls:
             scene = replace(scene, ball_centers=TARGET_BALL_CENTERS)
         self.scene = scene
-        self.n_balls = len(scene.ball_centers)
+        super().__init__(n_balls=len(scene.ball_centers), n_bad=config.n_bad if config.target_balls else 0)
         self.max_steps = int(config.max_steps)
         self.metric_keys = ("balls_in_spoon",) + (("good_in_spoon", "bad_in_spoon", "success")
                                                   if config.target_balls else ())
-        self._bad = None  # [B, n_balls] bool, target variant
+        self.observation_layout = ObservationLayout(
+            ball_blocks(self.n_balls) + [ObservationBlock("spoon", 6)] + self._bad_ball_blocks())
+
+    @property
+    def heuristic_name(self) -> str:
+        """fsc_torchrl.envs.heuristics: ScoopTargetHeuristic for the target variant, else ScoopHeuristic."""
+        return "scoop_target" if self.config.target_balls else "scoop"
 
     @property
     def action_dim(self) -> int:
         return 3
-
-    @property
-    def bad_balls(self):
-        """``[B, n_balls]`` bool of the target variant (None before the first reset or without targets)."""
-        return self._bad
-
-    @property
-    def observation_dim(self) -> int:
-        return 4 * self.n_balls + 6 + (self.n_balls if self.config.target_balls else 0)
 
     def build_scene(self, rng):
         return self.scene.build(rng)
 
     def solver_config(self) -> SolverConfig:
         return self.scene.solver_config(rigid_coupling=self.config.rigid_coupling)
-
-    def on_reset(self, solver, env_ids, rngs):
-        if not self.config.target_balls:
-            return
-        if self._bad is None:
-            self._bad = np.zeros((solver.num_envs, self.n_balls), dtype=bool)
-        for i, rng in zip(env_ids, rngs):
-            self._bad[i] = False
-            self._bad[i, rng.choice(self.n_balls, self.config.n_bad, replace=False)] = True
 
     def apply_action(self, solver, action):
         solver.set_driver_commands(*self.scene.driver_commands(action))
@@ -134,12 +128,13 @@ class ScoopTask(FluidTask):
 
     def evaluate(self, solver, steps) -> TaskOutput:
         cfg = self.config
+        self._ensure_episode_state(solver.num_envs)
         bodies, spoon = solver.body_state(), solver.driver_state()
         inside = self.balls_in_spoon(solver, bodies, spoon)
         center, vel = spoon["center"][:, 0], spoon["velocity"][:, 0]
         angle, omega = spoon["angle"][:, 0], spoon["angular_velocity"][:, 0, 0]
         if cfg.target_balls:
-            bad = self._bad if self._bad is not None else np.zeros_like(inside)
+            bad = self._bad
             n_good = (inside & ~bad).sum(1)
             n_bad = (inside & bad).sum(1)
             amount = cfg.weight_good * n_good - cfg.weight_bad * n_bad
@@ -150,15 +145,13 @@ class ScoopTask(FluidTask):
         reward = w1 * amount * np.exp(-np.sum((np.asarray(cfg.goal) - center) ** 2, axis=1))
         rest = w2 * amount * np.exp(-np.sum(vel**2, axis=1)) + w3 * amount * np.exp(-angle**2)
         reward = reward + np.where(n_in >= cfg.min_balls_for_rest, rest, 0.0)
-        spoon_obs = np.stack([center[:, 0], center[:, 1], 0.1 * angle, 0.1 * vel[:, 0], 0.1 * vel[:, 1],
-                              0.1 * omega], axis=1)
-        parts = [bodies["position"].reshape(solver.num_envs, -1), 0.1 * bodies["velocity"].reshape(solver.num_envs, -1),
-                 spoon_obs]
+        k = SPOON_OBSERVATION_SCALE
+        spoon_obs = np.stack([center[:, 0], center[:, 1], k * angle, k * vel[:, 0], k * vel[:, 1], k * omega], axis=1)
+        parts = {**ball_observation(bodies, solver.num_envs), "spoon": spoon_obs, **self._bad_ball_parts()}
         metrics = {"balls_in_spoon": n_in}
         if cfg.target_balls:
-            parts.append(bad.astype(np.float32))
             n_good_total = self.n_balls - cfg.n_bad
             metrics.update(good_in_spoon=n_good, bad_in_spoon=n_bad,
                            success=(n_good == n_good_total) & (n_bad == 0))
-        return TaskOutput(observation=np.concatenate(parts, axis=1), reward=reward,
+        return TaskOutput(observation=self.observation_layout.assemble(parts), reward=reward,
                           terminated=np.zeros(solver.num_envs, dtype=bool), metrics=metrics)

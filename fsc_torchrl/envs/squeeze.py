@@ -7,11 +7,11 @@ the fluid to enter a net located at the center bottom; balls can only enter from
 the net and can only enter but not exit; the net does not interact with the fluid but has
 collision detection against the ball").
 
-World (units as :class:`~fsc_torchrl.sim.scenes.ScoopScene`: the unit-square world, lengths
-"m", gravity 60 m/s^2 down, fluid density 3.2 kg/m^2, bulk modulus 1400 Pa m, control step 8 ms:
-quality 1 = 64^2 grid, dt 4e-4 s x 20 substeps; quality 2 = 128^2, dt 2e-4 s x 40). The tank
-floor is the domain's lower wall at y = 0.046875 (3 cells at 64^2; the boundary layer is
-``3 * quality`` cells so the geometry is the same at every quality).
+World: the scene is a :class:`~fsc_torchrl.sim.scenes.SqueezeScene`, in the scoop scene's
+world (the unit square, lengths "m", gravity 60 m/s^2 down, fluid density 3.2 kg/m^2, bulk
+modulus 1400 Pa m, control step 8 ms: quality 1 = 64^2 grid, dt 4e-4 s x 20 substeps; quality 2 =
+128^2, dt 2e-4 s x 40). The tank floor is the domain's lower wall at y = 0.046875 (3 cells at
+64^2; the boundary layer is ``3 * quality`` cells so the geometry is the same at every quality).
 
 Mechanism ("squeeze"). The fluid fills the tank between the walls to ``fluid_depth`` (0.16)
 above the floor when the walls are fully open (their reset position, at rest). The balls (5,
@@ -67,9 +67,11 @@ x = 0.953), a narrower net (interior 0.14, posts 0.418-0.430 and 0.570-0.582), l
 env's generator; the observation carries c (c_i = 1 iff ball i is bad); reward #good - #bad in the
 net; 300 steps.
 
-Observation: wall positions and velocities ``[x_w, v_w]`` per wall (d; velocities unscaled, at
-most 1.5), ball positions and 0.1 x ball velocities (q; scoop's scale), then c (target variant)
-and the in-net flags (``observe_in_net``). Reward per step: balls in the net (good minus bad in
+Observation (blocks of :attr:`SqueezeTask.observation_layout`): ``walls``, the wall positions and
+velocities ``[x_w, v_w]`` per wall (d; velocities unscaled, at most 1.5); ``ball_positions`` and
+``ball_velocities`` (q, 0.1 x the velocities: scoop's scale, see
+:mod:`fsc_torchrl.envs.ball_tasks`); then ``bad_balls`` (c, target variant) and ``in_net`` (the
+latched flags, ``observe_in_net``). Reward per step: balls in the net (good minus bad in
 the target variant). Metrics: ``balls_in_net`` (+ ``good_in_net``, ``bad_in_net``). Time limits
 are truncations; nothing terminates an episode (but instability, by the env). No sub-goal region
 (``subgoal_reward`` None: FEDG is for the 3D tasks).
@@ -84,30 +86,17 @@ from typing import Optional
 
 import numpy as np
 
-from ..sim import Collider, Domain, MPMSolver, SceneBuilder, SolverConfig, WallParams
-from ..sim.geometry import lattice
-from ..sim.scenes import ScoopScene, ball_points, box_counts
-from .base import FluidTask, TaskOutput
-
-QUALITIES = {"paper": 2.0, "small": 1.0}  #: resolution factor of each env quality (128^2, 64^2)
-FLOOR = 3.0 / 64.0  #: y of the tank floor (m): the domain's lower wall (3 cells at 64^2)
-CEILING = 1.0 - FLOOR  #: the other walls' inner faces (m)
-BASE_RES = 64  #: grid nodes per axis at quality 1
-
-
-def _pair(name, value) -> tuple:
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair (lo, hi), got {value!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise ValueError(f"{name} must be finite with lo < hi, got {value!r}")
-    return lo, hi
+from ..sim import MPMSolver, SolverConfig
+from ..sim.scenes import SqueezeScene
+from .ball_tasks import (BallTask, ObservationBlock, ObservationLayout, ball_blocks, ball_observation, check_n_bad,
+                         quality_factor)
+from .base import TaskOutput
 
 
 @dataclass
 class SqueezeConfig:
-    """Squeeze task parameters (units: the unit-square world; see the module docstring)."""
+    """Squeeze task parameters (units: the unit-square world; see the module docstring). The tank
+    geometry is checked by the :class:`~fsc_torchrl.sim.scenes.SqueezeScene` it describes."""
 
     quality: str = "small"  #: "paper" (128^2 grid) or "small" (64^2)
     single_wall: bool = False  #: the single-wall variant (no right wall)
@@ -133,178 +122,68 @@ class SqueezeConfig:
     observe_in_net: bool = False  #: append the latched in-net flags to the observation
 
     def __post_init__(self):
-        if self.quality not in QUALITIES:
-            raise ValueError(f"unknown quality {self.quality!r}; valid: {sorted(QUALITIES)}")
-        for name in ("n_balls", "max_steps", "base_fluid_particles", "base_ball_particles"):
-            v = getattr(self, name)
-            if int(v) != v or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if self.target_balls and not (int(self.n_bad) == self.n_bad and 0 < self.n_bad < self.n_balls):
-            raise ValueError(f"n_bad must be an integer in 1..{self.n_balls - 1}, got {self.n_bad!r}")
-        if self.target_balls and self.single_wall:
-            raise ValueError("target_balls is defined on the double-wall tank; set single_wall=False")
-        for name in ("accel_scale", "max_speed", "fluid_depth", "net_width", "net_thickness", "ball_radius",
-                     "ball_density"):
+        quality_factor(self.quality)
+        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
+            raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+        for name in ("accel_scale", "max_speed"):  # checked here: the scene calls max_speed wall_max_speed
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite positive number, got {v!r}")
-        if not (isinstance(self.ball_gap, (int, float)) and self.ball_gap >= 0):
-            raise ValueError(f"ball_gap must be >= 0, got {self.ball_gap!r}")
-        self.left_wall_limits = _pair("left_wall_limits", self.left_wall_limits)
-        self.right_wall_limits = _pair("right_wall_limits", self.right_wall_limits)
-        lo, hi = self.net_lo, self.net_hi
-        if not (self.left_wall_limits[0] >= FLOOR and hi < CEILING
-                and (self.single_wall or self.right_wall_limits[1] <= CEILING)):
-            raise ValueError(f"walls must lie inside the tank [{FLOOR}, {CEILING}]: left_wall_limits="
-                             f"{self.left_wall_limits}, right_wall_limits={self.right_wall_limits}")
-        if not self.left_wall_limits[1] < lo:
-            raise ValueError(f"left_wall_limits {self.left_wall_limits} reach the net (outer face x = {lo:.4f})")
-        if not self.single_wall and not self.right_wall_limits[0] > hi:
-            raise ValueError(f"right_wall_limits {self.right_wall_limits} reach the net (outer face x = {hi:.4f})")
-        if not FLOOR + self.net_thickness + 2 * self.ball_radius < self.net_height < CEILING:
-            raise ValueError(f"net_height {self.net_height} must be above the bottom plate plus a ball diameter "
-                             f"({FLOOR + self.net_thickness + 2 * self.ball_radius:.4f}) and below {CEILING}")
-        if not 2 * self.ball_radius < self.net_width:
-            raise ValueError(f"net_width {self.net_width} must exceed a ball diameter {2 * self.ball_radius}")
-        if not FLOOR + self.fluid_depth < CEILING:
-            raise ValueError(f"fluid_depth {self.fluid_depth} overfills the tank")
+        if self.target_balls and self.single_wall:
+            raise ValueError("target_balls is defined on the double-wall tank; set single_wall=False")
+        scene = self.scene()  # checks the geometry, naming the bad field
+        self.left_wall_limits, self.right_wall_limits = scene.left_wall_limits, scene.right_wall_limits
+        if self.target_balls:
+            check_n_bad(self.n_bad, self.n_balls)
 
-    # -- derived geometry (m) ------------------------------------------------------------------
-    @property
-    def net_lo(self) -> float:
-        """x of the left post's outer face."""
-        return self.net_center - self.net_width / 2 - self.net_thickness
-
-    @property
-    def net_hi(self) -> float:
-        """x of the right post's outer face."""
-        return self.net_center + self.net_width / 2 + self.net_thickness
-
-    @property
-    def net_interior(self) -> tuple:
-        """``(lo, hi)`` of the net's interior box: a ball whose centre enters it is in the net."""
-        return ((self.net_center - self.net_width / 2, FLOOR + self.net_thickness),
-                (self.net_center + self.net_width / 2, self.net_height))
-
-    @property
-    def fluid_x(self) -> tuple:
-        """x range of the fluid at reset (between the open walls)."""
-        return self.left_wall_limits[0], (CEILING if self.single_wall else self.right_wall_limits[1])
-
-    @property
-    def n_walls(self) -> int:
-        return 1 if self.single_wall else 2
+    def scene(self) -> SqueezeScene:
+        """The tank these parameters describe, at the config's quality."""
+        return SqueezeScene(
+            quality=quality_factor(self.quality), single_wall=self.single_wall,
+            left_wall_limits=self.left_wall_limits, right_wall_limits=self.right_wall_limits,
+            wall_max_speed=self.max_speed, fluid_depth=self.fluid_depth, base_fluid_particles=self.base_fluid_particles,
+            net_center=self.net_center, net_width=self.net_width, net_height=self.net_height,
+            net_thickness=self.net_thickness, n_balls=self.n_balls, ball_radius=self.ball_radius,
+            ball_density=self.ball_density, base_ball_particles=self.base_ball_particles, ball_gap=self.ball_gap)
 
 
-class SqueezeTask(FluidTask):
+class SqueezeTask(BallTask):
+    heuristic_name = "squeeze"  #: fsc_torchrl.envs.heuristics.SqueezeHeuristic
+
     def __init__(self, config: SqueezeConfig = SqueezeConfig()):
         self.config = config
-        self.quality = QUALITIES[config.quality]
-        # the scoop scene's world: fluid, gravity, time stepping (see the module docstring)
-        self.base = ScoopScene(quality=self.quality)
-        self.res = int(round(BASE_RES * self.quality))
-        self.domain = Domain((1.0, 1.0), dx=1.0 / self.res, boundary_cells=int(round(3 * self.quality)))
-        self.n_balls = int(config.n_balls)
+        self.scene = config.scene()
+        super().__init__(n_balls=self.scene.n_balls, n_bad=config.n_bad if config.target_balls else 0)
         self.max_steps = int(config.max_steps)
         self.metric_keys = ("balls_in_net",) + (("good_in_net", "bad_in_net") if config.target_balls else ())
-        self.n_fluid = int(round(config.base_fluid_particles * self.quality**2))
-        self.n_ball = int(round(config.base_ball_particles * self.quality**2))
+        self.observation_layout = ObservationLayout(
+            [ObservationBlock("walls", 2 * self.scene.n_walls)] + ball_blocks(self.n_balls) + self._bad_ball_blocks()
+            + ([ObservationBlock("in_net", self.n_balls)] if config.observe_in_net else []))
         self._in_net = None  # [B, n_balls] bool, latched
-        self._bad = None  # [B, n_balls] bool, target variant
-        self._check_spawn_room()
 
     # -- spaces ---------------------------------------------------------------------------------
     @property
     def action_dim(self) -> int:
-        return self.config.n_walls
-
-    @property
-    def observation_dim(self) -> int:
-        cfg = self.config
-        return 2 * cfg.n_walls + 4 * self.n_balls + (self.n_balls if cfg.target_balls else 0) \
-            + (self.n_balls if cfg.observe_in_net else 0)
+        return self.scene.n_walls
 
     def solver_config(self) -> SolverConfig:
-        return self.base.solver_config(rigid_coupling=self.config.rigid_coupling)
-
-    # -- scene ----------------------------------------------------------------------------------
-    def _spawn_segments(self) -> list:
-        """x intervals (m) where a ball centre may start: beside the net, inside the open walls."""
-        cfg = self.config
-        m = cfg.ball_radius + cfg.ball_gap
-        x0, x1 = cfg.fluid_x
-        return [(x0 + m, cfg.net_lo - m), (cfg.net_hi + m, x1 - m)]
-
-    def _check_spawn_room(self) -> None:
-        cfg = self.config
-        pitch = 2 * cfg.ball_radius + cfg.ball_gap
-        room = sum(max(int((hi - lo) // pitch) + 1, 0) for lo, hi in self._spawn_segments() if hi >= lo)
-        if room < self.n_balls:
-            raise ValueError(f"no room for {self.n_balls} balls of radius {cfg.ball_radius} beside the net "
-                             f"(spawn segments {self._spawn_segments()})")
-
-    def _ball_x(self, rng: np.random.Generator) -> np.ndarray:
-        """Random non-overlapping ball centres (x, m): balls drawn uniformly over the spawn
-        segments, rejected while closer than 2 r + gap (a fallback spreads them evenly)."""
-        cfg = self.config
-        segs = [(lo, hi) for lo, hi in self._spawn_segments() if hi >= lo]
-        lengths = np.array([hi - lo for lo, hi in segs])
-        pitch = 2 * cfg.ball_radius + cfg.ball_gap
-        for _ in range(200):
-            k = rng.choice(len(segs), size=self.n_balls, p=lengths / lengths.sum() if lengths.sum() > 0 else None)
-            xs = np.array([rng.uniform(*segs[j]) for j in k])
-            s = np.sort(xs)
-            if np.all(np.diff(s) >= pitch):
-                return xs
-        # dense fallback: evenly spaced slots, randomly assigned
-        slots = np.concatenate([lo + pitch * np.arange(int((hi - lo) // pitch) + 1) for lo, hi in segs])
-        return rng.permutation(rng.choice(slots, size=self.n_balls, replace=False))
+        return self.scene.solver_config(rigid_coupling=self.config.rigid_coupling)
 
     def build_scene(self, rng: np.random.Generator):
-        cfg = self.config
-        sb = SceneBuilder(self.domain, self.base.fluid, rng=rng)
-        x0, x1 = cfg.fluid_x
-        lo, hi = (x0, FLOOR), (x1, FLOOR + cfg.fluid_depth)
-        extent = np.subtract(hi, lo)
-        pts = lattice(lo, hi, box_counts(extent, self.n_fluid), rng, jitter=1.0)
-        sb.add_fluid(pts, spacing=math.sqrt(np.prod(extent) / len(pts)))
-        y = FLOOR + cfg.fluid_depth  # balls start with their centre on the surface
-        for x in self._ball_x(rng):
-            bpts, spacing = ball_points(cfg.ball_radius, (float(x), y), self.n_ball, 2)
-            sb.add_body(bpts, density=cfg.ball_density, spacing=spacing)
-        sb.add_wall(WallParams(axis=0, side="lower", limits=cfg.left_wall_limits, max_speed=cfg.max_speed),
-                    position=cfg.left_wall_limits[0])
-        if not cfg.single_wall:
-            sb.add_wall(WallParams(axis=0, side="upper", limits=cfg.right_wall_limits, max_speed=cfg.max_speed),
-                        position=cfg.right_wall_limits[1])
-        (ilo, _), (ihi, top) = cfg.net_interior
-        t = cfg.net_thickness
-        sb.add_collider(Collider((ilo - t, FLOOR), (ilo, top), materials=("rigid",)))  # left post
-        sb.add_collider(Collider((ihi, FLOOR), (ihi + t, top), materials=("rigid",)))  # right post
-        sb.add_collider(Collider((ilo, FLOOR), (ihi, FLOOR + t), materials=("rigid",)))  # bottom plate
-        return sb.build()
+        return self.scene.build(rng)
 
     # -- per-episode state ----------------------------------------------------------------------
-    def on_reset(self, solver, env_ids, rngs):
-        b = solver.num_envs
-        if self._in_net is None or len(self._in_net) != b:
-            self._in_net = np.zeros((b, self.n_balls), dtype=bool)
-            self._bad = np.zeros((b, self.n_balls), dtype=bool)
-        self._in_net[env_ids] = False
-        if self.config.target_balls:
-            for i, rng in zip(env_ids, rngs):
-                self._bad[i] = False
-                self._bad[i, rng.choice(self.n_balls, self.config.n_bad, replace=False)] = True
+    def _allocate_episode_state(self, num_envs: int) -> None:
+        super()._allocate_episode_state(num_envs)
+        self._in_net = np.zeros((num_envs, self.n_balls), dtype=bool)
 
-    @property
-    def bad_balls(self) -> Optional[np.ndarray]:
-        """``[B, n_balls]`` bool: the bad balls of the target variant (None before the first
-        reset or without targets), as :attr:`ScoopTask.bad_balls`."""
-        return self._bad.copy() if self._bad is not None and self.config.target_balls else None
+    def on_reset(self, solver, env_ids, rngs):
+        super().on_reset(solver, env_ids, rngs)
+        self._in_net[env_ids] = False
 
     @property
     def in_net(self) -> Optional[np.ndarray]:
-        """``[B, n_balls]`` bool: the latched in-net flags."""
+        """``[B, n_balls]`` bool, a copy: the latched in-net flags (None before the first reset)."""
         return None if self._in_net is None else self._in_net.copy()
 
     # -- control --------------------------------------------------------------------------------
@@ -320,15 +199,14 @@ class SqueezeTask(FluidTask):
 
     def balls_inside_net(self, solver: MPMSolver) -> np.ndarray:
         """``[B, n_balls]`` bool: ball centre inside the net's interior box now."""
-        lo, hi = self.config.net_interior
+        lo, hi = self.scene.net_interior
         p = solver.body_state()["position"]
         return np.all((p >= np.asarray(lo)) & (p <= np.asarray(hi)), axis=-1)
 
     def evaluate(self, solver, steps) -> TaskOutput:
         cfg = self.config
         b = solver.num_envs
-        if self._in_net is None:
-            self.on_reset(solver, np.arange(b), [np.random.default_rng(0)] * b)
+        self._ensure_episode_state(b)
         bodies, walls = solver.body_state(), solver.wall_state()
         self._in_net |= self.balls_inside_net(solver)
         inside = self._in_net
@@ -340,11 +218,9 @@ class SqueezeTask(FluidTask):
             metrics.update(good_in_net=n_good, bad_in_net=n_bad)
         else:
             reward = n_in.astype(np.float64)
-        d = np.stack([walls["position"], walls["velocity"]], axis=-1).reshape(b, -1)
-        parts = [d, bodies["position"].reshape(b, -1), 0.1 * bodies["velocity"].reshape(b, -1)]
-        if cfg.target_balls:
-            parts.append(self._bad.astype(np.float32))
+        parts = {"walls": np.stack([walls["position"], walls["velocity"]], axis=-1).reshape(b, -1),
+                 **ball_observation(bodies, b), **self._bad_ball_parts()}
         if cfg.observe_in_net:
-            parts.append(inside.astype(np.float32))
-        return TaskOutput(observation=np.concatenate(parts, axis=1).astype(np.float32), reward=reward,
+            parts["in_net"] = inside.astype(np.float32)
+        return TaskOutput(observation=self.observation_layout.assemble(parts), reward=reward,
                           terminated=np.zeros(b, dtype=bool), metrics=metrics)

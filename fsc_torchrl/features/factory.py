@@ -16,7 +16,8 @@ from typing import Optional, Sequence, Union
 from torchrl.envs.transforms import Compose, ExcludeTransform, Transform
 
 from .pooled import DEFAULT_POOL_CELLS, PooledVelocity
-from .transform import FIELD_KEY, FEATURES_KEY, OBSERVATION_KEY, FluidFeatures
+from .. import keys
+from .transform import FluidFeatures
 
 FEATURE_KINDS = ("encoder", "pooled", "none")
 DEFAULT_QUALITY = "small"  #: without an env name: the envs' default quality
@@ -25,7 +26,7 @@ DEFAULT_QUALITY = "small"  #: without an env name: the envs' default quality
 def make_features(kind: str, env_name: Optional[str] = None, quality: Optional[str] = None, *,
                   checkpoint: Optional[str] = None, scale: float = 1.0, concat: bool = True,
                   grid: Union[int, Sequence[int]] = DEFAULT_POOL_CELLS, drop_field: bool = False,
-                  in_key=FIELD_KEY, out_key=FEATURES_KEY, observation_key=OBSERVATION_KEY) -> Optional[Transform]:
+                  in_key=keys.FLUID_VELOCITY, out_key=keys.FLUID_FEATURES, observation_key=keys.OBSERVATION) -> Optional[Transform]:
     """The feature transform of ``kind`` (:data:`FEATURE_KINDS`) for env ``env_name`` at ``quality``.
 
     Parameters

@@ -44,10 +44,9 @@ def boundary_mask(domain, sample_res: Sequence[int] = None) -> np.ndarray:
 def env_field_geometry(env_name: str, quality: str) -> Tuple[Tuple[int, ...], np.ndarray]:
     """``(field_shape, mask)`` of env ``env_name`` at ``quality``: ``(dim, *grid)`` and the
     boundary mask ``[*grid]``, without building a simulator (no Taichi)."""
-    from ..envs import make_task
+    from ..envs import field_shape, make_task
 
     task = make_task(env_name, quality=quality)
     layout, _ = task.build_scene(np.random.default_rng(0))
-    domain = layout.domain
-    res = tuple(task.sample_res) if task.sample_res is not None else domain.res
-    return (domain.dim,) + res, boundary_mask(domain, res)
+    shape = field_shape(task, layout)
+    return shape, boundary_mask(layout.domain, shape[1:])

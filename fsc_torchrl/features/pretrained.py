@@ -12,7 +12,6 @@ simulation, so a missing one is an error that gives the recipe commands producin
 """
 
 import os
-import sys
 from pathlib import Path
 from typing import Tuple, Union
 
@@ -26,12 +25,13 @@ CHECKPOINT_SUFFIX = ".pt"
 
 
 def qualities() -> Tuple[str, ...]:
-    """The env qualities (field resolutions) of any task family: each family's module ``QUALITIES``."""
+    """The env qualities (field resolutions) of any task family, as each family's task class
+    names them (its ``QUALITIES``)."""
     from ..envs.registry import TASK_FAMILIES
 
     found = set()
     for _, task_cls in TASK_FAMILIES.values():
-        found |= set(getattr(sys.modules[task_cls.__module__], "QUALITIES", {}))
+        found |= set(task_cls.QUALITIES)
     return tuple(sorted(found))
 
 

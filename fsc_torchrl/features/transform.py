@@ -22,10 +22,10 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from .. import keys
 from .autoencoder import FieldAutoencoder
 from .pretrained import load_encoder
 
-FIELD_KEY, FEATURES_KEY, OBSERVATION_KEY = "fluid_velocity", "fluid_features", "observation"
 
 
 class FieldFeatureTransform(Transform, abc.ABC):
@@ -43,8 +43,8 @@ class FieldFeatureTransform(Transform, abc.ABC):
         Factor on the features (the reference scales its latent by 0.1 or 0.5 in the state).
     """
 
-    def __init__(self, in_key=FIELD_KEY, out_key=FEATURES_KEY, *, concat: bool = False,
-                 observation_key=OBSERVATION_KEY, scale: float = 1.0):
+    def __init__(self, in_key=keys.FLUID_VELOCITY, out_key=keys.FLUID_FEATURES, *, concat: bool = False,
+                 observation_key=keys.OBSERVATION, scale: float = 1.0):
         if not (isinstance(scale, (int, float)) and scale > 0):
             raise ValueError(f"scale must be a positive number, got {scale!r}")
         in_keys, out_keys = [in_key], [out_key]

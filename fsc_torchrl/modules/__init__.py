@@ -1,7 +1,7 @@
 """Policy-side modules: pink-noise exploration, the FEDG guide-bit policy, the actors' ScaledTanh
 output and the networks' observation normaliser."""
 
-from .fedg import AppendGuideBit, FEDGGuideSelector, GUIDE_ACTIVE_KEY, GUIDE_BIT_KEY, SUBGOAL_REWARD_KEY, subgoal_reached
+from .fedg import AppendGuideBit, FEDGGuideSelector, subgoal_reached
 from .observation_norm import ObservationNormalizer, fit_observation_norm
 from .pink_noise import PinkNoiseModule, powerlaw_noise
 from .scaled_tanh import ScaledTanh
@@ -9,12 +9,9 @@ from .scaled_tanh import ScaledTanh
 __all__ = [
     "AppendGuideBit",
     "FEDGGuideSelector",
-    "GUIDE_ACTIVE_KEY",
-    "GUIDE_BIT_KEY",
     "ObservationNormalizer",
     "PinkNoiseModule",
     "ScaledTanh",
-    "SUBGOAL_REWARD_KEY",
     "fit_observation_norm",
     "powerlaw_noise",
     "subgoal_reached",

@@ -25,21 +25,12 @@ from tensordict.nn import TensorDictModuleBase
 
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from .. import keys
+from ..keys import subgoal_reached
 from .seeded import GeneratorPickling
 
-#: the env's observation of r_Omega at a state (``("next", ...)`` holds r_Omega(s'))
-SUBGOAL_REWARD_KEY = "subgoal_reward"
-#: the guide bit fed to actor and critic (0: task policy pi, 1: guide pi_Omega)
-GUIDE_BIT_KEY = "guide_bit"
-#: which policy acted during collection (bool), kept for statistics
-GUIDE_ACTIVE_KEY = "guide_active"
 #: the paper's guiding probability
 DEFAULT_GUIDE_PROB = 0.3
-
-
-def subgoal_reached(subgoal_reward: torch.Tensor, atol: float = 0.0) -> torch.Tensor:
-    """``r_Ω(s) ≠ 0`` (``|r_Ω(s)| > atol``): the state lies in the sub-goal region Ω."""
-    return subgoal_reward.abs() > atol
 
 
 class AppendGuideBit(TensorDictModuleBase):
@@ -56,9 +47,9 @@ class AppendGuideBit(TensorDictModuleBase):
     def __init__(
         self,
         *,
-        in_key: NestedKey = "observation",
-        guide_bit_key: NestedKey = GUIDE_BIT_KEY,
-        out_key: NestedKey = "fedg_observation",
+        in_key: NestedKey = keys.OBSERVATION,
+        guide_bit_key: NestedKey = keys.GUIDE_BIT,
+        out_key: NestedKey = keys.FEDG_OBSERVATION,
         num_bits: int = 1,
     ) -> None:
         if int(num_bits) != num_bits or num_bits < 1:
@@ -104,9 +95,9 @@ class FEDGGuideSelector(GeneratorPickling, TensorDictModuleBase):
         actor: TensorDictModuleBase,
         guide_prob: float = DEFAULT_GUIDE_PROB,
         *,
-        subgoal_reward_key: NestedKey = SUBGOAL_REWARD_KEY,
-        guide_bit_key: NestedKey = GUIDE_BIT_KEY,
-        guide_active_key: NestedKey = GUIDE_ACTIVE_KEY,
+        subgoal_reward_key: NestedKey = keys.SUBGOAL_REWARD,
+        guide_bit_key: NestedKey = keys.GUIDE_BIT,
+        guide_active_key: NestedKey = keys.GUIDE_ACTIVE,
         subgoal_atol: float = 0.0,
         seed: int | None = None,
     ) -> None:

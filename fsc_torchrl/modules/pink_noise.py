@@ -31,6 +31,7 @@ from tensordict.utils import expand_right
 from torchrl.data.tensor_specs import Composite, TensorSpec
 from torchrl.envs.utils import exploration_type, ExplorationType
 
+from .. import keys
 from .seeded import GeneratorPickling
 
 #: exponents of the named noise colours
@@ -118,7 +119,7 @@ class PinkNoiseModule(GeneratorPickling, TensorDictModuleBase):
         seq_len: int = 1000,
         *,
         action_key: NestedKey = "action",
-        is_init_key: NestedKey = "is_init",
+        is_init_key: NestedKey = keys.IS_INIT,
         fmin: float = 0.0,
         seed: int | None = None,
         device: torch.device | str | None = None,

@@ -103,7 +103,7 @@ class Algorithm:
             for i in range(params.batch_size[0]):
                 with params[i].to_module(loss.qvalue_network):
                     out = loss.qvalue_network(td.select(*loss.qvalue_network.in_keys, strict=False).clone())
-                values.append(out.get("state_action_value").squeeze(-1))
+                values.append(out.get(loss.tensor_keys.state_action_value).squeeze(-1))
         return torch.stack(values).mean(0) / self.reward_scale
 
     def state_dict(self) -> dict:

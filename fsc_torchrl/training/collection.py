@@ -48,11 +48,11 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 from torchrl.envs.utils import ExplorationType
 
+from .. import keys
+
 log = logging.getLogger(__name__)
 
 MODES = ("auto", "sync", "async")
-#: per-step share of the simulator's wall time, written by :class:`StepTimer`
-SIM_SECONDS_KEY = "sim_seconds"
 
 
 def available_cores() -> int:
@@ -109,7 +109,7 @@ class StepTimer(Transform):
     Put it first in the env's transforms: its inverse runs right before the base env's step and
     its forward right after, so it times the simulator and the task's observation only."""
 
-    def __init__(self, key: str = SIM_SECONDS_KEY) -> None:
+    def __init__(self, key: str = keys.SIM_SECONDS) -> None:
         super().__init__(in_keys=[], out_keys=[key])
         self.key = key
         self._start: Optional[float] = None

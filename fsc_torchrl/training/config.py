@@ -17,7 +17,13 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 ALGOS = ("td3", "sd3", "two_step_sd3", "n_step_sd3", "2sd3", "sac", "ppo")
 #: algo families: how an algo acts and learns
 DETERMINISTIC, STOCHASTIC, ON_POLICY = "deterministic", "stochastic", "on_policy"
+#: the noises of a deterministic actor (conf/exploration/)
 EXPLORATIONS = ("pink", "white", "ou")
+#: the exploration of sac and ppo: their stochastic policy's own samples, no added noise
+POLICY_SAMPLING = "policy"
+#: ``kind`` of conf/features/auto.yaml and conf/exploration/auto.yaml, the defaults: resolved per
+#: env and algo by :func:`finalize_config`
+AUTO = "auto"
 LOGGER_BACKENDS = ("csv", "wandb", "tensorboard")
 #: config groups whose choice a resumed run must keep
 GROUPS = ("env", "algo", "exploration", "fedg", "features", "logger", "experiment")
@@ -56,21 +62,55 @@ def finalize_config(cfg: DictConfig) -> DictConfig:
         cfg.pop("hydra", None)  # compose(return_hydra_config=True) adds it; its sweep keys do not resolve
     container = OmegaConf.to_container(cfg, resolve=True)
     container["choices"] = {group: choices.get(group) for group in GROUPS}
+    _resolve_auto_choices(container)
     return OmegaConf.create(container)
 
 
+def _resolve_auto_choices(container: dict) -> None:
+    """The ``auto`` defaults, recorded in ``choices`` as what they became: ``features=auto`` is
+    ``pooled`` on a fluid task (keeping its options) and ``none`` on an env without a fluid field;
+    ``exploration=auto`` is ``pink`` for a deterministic actor and ``policy`` for sac and ppo."""
+    from .environment import GYM_TASK
+
+    resolved = {
+        "features": ({"kind": "none"} if container["env"].get("task") == GYM_TASK else "pooled"),
+        "exploration": ("pink" if container["algo"].get("family") == DETERMINISTIC else {"kind": POLICY_SAMPLING}),
+    }
+    for group, choice in resolved.items():
+        if container[group].get("kind") != AUTO:
+            continue
+        if isinstance(choice, dict):
+            container[group] = choice
+        else:
+            container[group]["kind"] = choice
+        container["choices"][group] = container[group]["kind"]
+
+
 def _positive_int(value, name: str) -> int:
-    if int(value) != value or value < 1:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
     return int(value)
+
+
+def _positive_number(value, name: str, upper: Optional[float] = None) -> float:
+    """``value`` as a float in (0, upper] (or (0, inf)); a ValueError naming ``name`` otherwise."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < float("inf")
+    if not ok or (upper is not None and value > upper):
+        bound = f"in (0, {upper:g}]" if upper is not None else "a positive finite number"
+        raise ValueError(f"{name} must be {bound}, got {value!r}")
+    return float(value)
 
 
 def validate_config(cfg: DictConfig) -> None:
     """Raise a ValueError naming the bad value of an inconsistent train config."""
     if cfg.algo.name not in ALGOS:
         raise ValueError(f"unknown algo {cfg.algo.name!r}; valid: {list(ALGOS)}")
-    if cfg.exploration.kind not in EXPLORATIONS:
-        raise ValueError(f"unknown exploration {cfg.exploration.kind!r}; valid: {list(EXPLORATIONS)}")
+    exploration = cfg.exploration.kind
+    if cfg.algo.family == DETERMINISTIC and exploration not in EXPLORATIONS:
+        raise ValueError(f"unknown exploration {exploration!r} for algo={cfg.algo.name}; valid: {list(EXPLORATIONS)}")
+    if cfg.algo.family != DETERMINISTIC and exploration != POLICY_SAMPLING:
+        raise ValueError(f"exploration={exploration}: algo={cfg.algo.name} explores by sampling its stochastic "
+                         f"policy and would ignore it; leave exploration at its default (auto)")
     if cfg.logger.backend not in LOGGER_BACKENDS:
         raise ValueError(f"unknown logger {cfg.logger.backend!r}; valid: {list(LOGGER_BACKENDS)}")
     col = cfg.collector
@@ -81,15 +121,23 @@ def validate_config(cfg: DictConfig) -> None:
         raise ValueError(f"collector.frames_per_batch={fpb} is not a multiple of collector.num_envs={num_envs}")
     if total % fpb:
         raise ValueError(f"collector.total_frames={total} is not a multiple of collector.frames_per_batch={fpb}")
-    if col.init_random_frames < 0 or col.init_random_frames % fpb:
+    random_frames = col.init_random_frames
+    if isinstance(random_frames, bool) or not isinstance(random_frames, int) or random_frames < 0 or random_frames % fpb:
         raise ValueError(f"collector.init_random_frames={col.init_random_frames} must be a non-negative "
                          f"multiple of collector.frames_per_batch={fpb}")
-    if not cfg.optim.utd_ratio > 0:
-        raise ValueError(f"optim.utd_ratio must be > 0, got {cfg.optim.utd_ratio!r}")
-    _positive_int(cfg.optim.batch_size, "optim.batch_size")
-    scale = cfg.optim.get("reward_scale", 1.0)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0 < scale < float("inf"):
-        raise ValueError(f"optim.reward_scale must be a positive finite number, got {scale!r}")
+    optim = cfg.optim
+    for name in ("utd_ratio", "lr_actor", "lr_critic", "reward_scale"):
+        if name in optim:
+            _positive_number(optim[name], f"optim.{name}")
+    if "lr_alpha" in cfg.algo:
+        _positive_number(cfg.algo.lr_alpha, "algo.lr_alpha")
+    for name in ("gamma", "tau"):
+        _positive_number(optim[name], f"optim.{name}", upper=1.0)
+    if optim.get("max_grad_norm") is not None:
+        _positive_number(optim.max_grad_norm, "optim.max_grad_norm")
+    _positive_int(optim.batch_size, "optim.batch_size")
+    if cfg.algo.family == DETERMINISTIC:
+        _positive_number(cfg.exploration.sigma, "exploration.sigma")
     for option in ("critic_layer_norm", "obs_norm"):
         if not isinstance(cfg.network.get(option, False), bool):
             raise ValueError(f"network.{option} must be true or false, got {cfg.network.get(option)!r}")
@@ -101,6 +149,8 @@ def validate_config(cfg: DictConfig) -> None:
     _positive_int(cfg.eval.every_frames, "eval.every_frames")
     _positive_int(cfg.checkpoint.every_frames, "checkpoint.every_frames")
     _positive_int(cfg.checkpoint.keep, "checkpoint.keep")
+    if cfg.fedg.enabled and not isinstance(cfg.fedg.get("batch_per_buffer", False), bool):
+        raise ValueError(f"fedg.batch_per_buffer must be true or false, got {cfg.fedg.batch_per_buffer!r}")
     if cfg.fedg.enabled and cfg.algo.family != DETERMINISTIC:
         raise ValueError(f"fedg=on needs a deterministic-actor algo (td3, sd3, two_step_sd3, n_step_sd3, 2sd3); "
                          f"got algo={cfg.algo.name!r}")

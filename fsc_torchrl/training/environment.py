@@ -19,14 +19,13 @@ from typing import Optional
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torchrl.data import Bounded, Composite, TensorSpec, Unbounded
+from torchrl.data import TensorSpec
 from torchrl.envs import Compose, EnvBase, ExcludeTransform, InitTracker, RewardSum, StepCounter, TransformedEnv
+
+from .. import keys
 
 #: ``task`` of an env config that is a gymnasium env, not a fluid benchmark (conf/env/pendulum.yaml)
 GYM_TASK = "gym"
-FIELD_KEY = "fluid_velocity"
-OBSERVATION_KEY = "observation"
-SUBGOAL_REWARD_KEY = "subgoal_reward"
 
 
 def is_gym_env(env_cfg: DictConfig) -> bool:
@@ -58,6 +57,10 @@ def make_base_env(env_name: str, env_cfg: DictConfig, num_envs: int, seed: int, 
         env = SerialEnv(num_envs, partial(GymEnv, env_cfg.gym_id, device=device,
                                           max_episode_steps=episode_length(env_cfg)))
         env.set_seed(seed)
+        if env_cfg.get("subgoal") is not None:  # a sanity task with a sub-goal region (FEDG)
+            from ..envs.gym_subgoals import make_gym_subgoal
+
+            env = TransformedEnv(env, make_gym_subgoal(OmegaConf.to_container(env_cfg.subgoal, resolve=True)))
         return env
     from ..envs import make_env
 
@@ -89,7 +92,7 @@ def _training_transforms(feature_transform, drop_field: bool, timed: bool) -> Co
     if feature_transform is not None:
         transforms.append(feature_transform)
     if drop_field:
-        transforms.append(ExcludeTransform(FIELD_KEY))
+        transforms.append(ExcludeTransform(keys.FLUID_VELOCITY))
     return Compose(*transforms)
 
 
@@ -100,7 +103,7 @@ def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality
     ``timed``: also write each step's simulator time (:class:`~.collection.StepTimer`, the
     training env's ``sim_seconds``).
 
-    ``quality`` evaluates at another env quality than the run's (paper Fig. 9): the features are
+    ``quality`` evaluates at the other env quality than the run's (64² <-> 128²): the features are
     still those of the training quality, so this works only for features that do not depend on
     the field's resolution (``none``, ``pooled``); others raise a ValueError saying so.
     """
@@ -116,7 +119,7 @@ def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality
     train_quality = None if is_gym_env(env_cfg) else env_cfg.quality
     features = make_feature_transform(cfg.features, env_name, train_quality)
     # drop_field: the feature transform already removes the field
-    drop = FIELD_KEY in base.observation_spec.keys() and not cfg.features.get("drop_field", False)
+    drop = keys.FLUID_VELOCITY in base.observation_spec.keys() and not cfg.features.get("drop_field", False)
     env = TransformedEnv(base, _training_transforms(features, drop, timed))
     try:
         env.observation_spec  # the feature transform checks the field's shape here
@@ -146,18 +149,25 @@ class EnvSpecs:
     action_spec: TensorSpec  #: unbatched Bounded action spec
     episode_length: int
     metric_keys: tuple
-    has_subgoal_reward: bool
+    has_subgoal_reward: bool  #: the env has a sub-goal region Omega (its subgoal_reward is not always 0)
 
     @classmethod
     def from_env(cls, env: EnvBase, episode_len: int) -> "EnvSpecs":
         obs_spec = env.observation_spec
-        metric_keys = tuple(obs_spec["metrics"].keys()) if "metrics" in obs_spec.keys() else ()
+        task = getattr(fluid_env(env), "task", None)
+        # a fluid env always writes subgoal_reward (0 without a sub-goal): its task says whether it has one
+        subgoal = task.defines_subgoal if task is not None else keys.SUBGOAL_REWARD in obs_spec.keys()
+        return cls.from_specs(obs_spec, env.action_spec_unbatched, episode_len, subgoal)
+
+    @classmethod
+    def from_specs(cls, obs_spec, action_spec: TensorSpec, episode_len: int, has_subgoal_reward: bool) -> "EnvSpecs":
+        metric_keys = tuple(obs_spec[keys.METRICS].keys()) if keys.METRICS in obs_spec.keys() else ()
         return cls(
-            observation_dim=int(obs_spec[OBSERVATION_KEY].shape[-1]),
-            action_spec=env.action_spec_unbatched,
+            observation_dim=int(obs_spec[keys.OBSERVATION].shape[-1]),
+            action_spec=action_spec,
             episode_length=int(episode_len),
             metric_keys=metric_keys,
-            has_subgoal_reward=SUBGOAL_REWARD_KEY in obs_spec.keys(),
+            has_subgoal_reward=bool(has_subgoal_reward),
         )
 
 
@@ -170,25 +180,15 @@ def specs_from_config(cfg: DictConfig) -> EnvSpecs:
         specs = EnvSpecs.from_env(env, episode_length(env_cfg))
         env.close()
         return specs
-    from ..envs import make_task
+    import numpy as np
+
+    from ..envs import make_task, task_specs
 
     task = make_task(cfg.env_name, **env_options(env_cfg))
-    obs = Composite(
-        {OBSERVATION_KEY: Unbounded(shape=(task.observation_dim,)), SUBGOAL_REWARD_KEY: Unbounded(shape=(1,))},
-        shape=(),
-    )
+    layout, _ = task.build_scene(np.random.default_rng(0))
+    specs = task_specs(task, layout)  # the env's own specs, unbatched
+    obs = specs["observation"]
     features = make_feature_transform(cfg.features, cfg.env_name, env_cfg.quality)
     if features is not None:
-        from ..features import env_field_geometry
-
-        field_shape, _ = env_field_geometry(cfg.env_name, env_cfg.quality)
-        obs[FIELD_KEY] = Unbounded(shape=tuple(field_shape))
         obs = features.transform_observation_spec(obs)
-    action = Bounded(low=-1.0, high=1.0, shape=(task.action_dim,), dtype=torch.float32)
-    return EnvSpecs(
-        observation_dim=int(obs[OBSERVATION_KEY].shape[-1]),
-        action_spec=action,
-        episode_length=int(task.max_steps),
-        metric_keys=("unstable",) + tuple(task.metric_keys),
-        has_subgoal_reward=True,
-    )
+    return EnvSpecs.from_specs(obs, specs["action"], task.max_steps, task.defines_subgoal)

@@ -19,6 +19,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from .. import keys
 from .environment import fluid_env
 
 
@@ -29,6 +30,9 @@ class EvalResult:
     returns: np.ndarray
     lengths: np.ndarray
     metrics: Dict[str, np.ndarray]  #: last-step task metrics
+    #: per metric, the step (1-based) at which it first reached its last-step value; the episode's
+    #: length where that value is 0 (nothing reached). Table 1's #Steps of squeeze_target_balls.
+    reach_steps: Dict[str, np.ndarray] = field(default_factory=dict)
     q_bias: Optional[np.ndarray] = None  #: per episode, mean over its steps of Q - G
     q_bias_initial: Optional[np.ndarray] = None  #: Q(s_0, a_0) - G_0
     q_values: Optional[np.ndarray] = None  #: per episode, mean Q
@@ -77,8 +81,8 @@ def _rollout_round(env: EnvBase, policy, max_steps: int, q_fn, render_width, fra
         rewards.append(nxt.get("reward").reshape(batch).float().cpu())
         done = nxt.get("done").reshape(batch).cpu()
         dones.append(done)
-        if "metrics" in nxt.keys():
-            for key, value in nxt.get("metrics").items():
+        if keys.METRICS in nxt.keys():
+            for key, value in nxt.get(keys.METRICS).items():
                 metric_steps.setdefault(key, []).append(value.reshape(batch).float().cpu())
         if render_env is not None and (t % frame_every == 0 or bool(done[0])) and not bool(done_once[0]):
             frames.append(render_env.render(render_width)[0].numpy())
@@ -103,6 +107,7 @@ def run_episodes(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase
     rounds = math.ceil(episodes / batch)
     returns, lengths, q_bias, q_bias0, q_mean, g_mean, all_frames = [], [], [], [], [], [], []
     metrics: Dict[str, list] = {}
+    reach: Dict[str, list] = {}
     with set_exploration_type(exploration_type), torch.no_grad():
         for r in range(rounds):
             width = render_width if r == 0 else None
@@ -120,7 +125,12 @@ def run_episodes(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase
             lengths.append(last + 1)
             idx = torch.arange(batch)
             for key, values in metric_steps.items():
-                metrics.setdefault(key, []).append(torch.stack(values)[last, idx])
+                values = torch.stack(values)  # [T, B]
+                final = values[last, idx]
+                reached = (values == final[None, :]) & inside
+                first = torch.where(final != 0, reached.float().argmax(0) + 1, last + 1)
+                metrics.setdefault(key, []).append(final)
+                reach.setdefault(key, []).append(first)
             if qs:
                 q = torch.stack(qs)
                 g = discounted_returns(reward, gamma)
@@ -133,6 +143,7 @@ def run_episodes(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase
     return EvalResult(
         returns=cut(returns), lengths=cut(lengths).astype(np.int64),
         metrics={k: cut(v) for k, v in metrics.items()},
+        reach_steps={k: cut(v).astype(np.int64) for k, v in reach.items()},
         q_bias=cut(q_bias) if q_bias else None, q_bias_initial=cut(q_bias0) if q_bias0 else None,
         q_values=cut(q_mean) if q_mean else None, mc_returns=cut(g_mean) if g_mean else None,
         frames=all_frames,

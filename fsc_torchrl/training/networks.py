@@ -20,12 +20,11 @@ from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 
+from .. import keys
 from ..modules.observation_norm import ObservationNormalizer
 from ..modules.scaled_tanh import ScaledTanh
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
-OBSERVATION_KEY = "observation"
-FEDG_OBSERVATION_KEY = "fedg_observation"
 ACTION_KEY = "action"
 
 
@@ -64,7 +63,7 @@ def _bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
 
 def _state_input(obs_dim: int, guide_bits: int) -> tuple[str, int]:
     """The key and width a network reads: the observation, or it with the guide bit(s) (FEDG)."""
-    return (FEDG_OBSERVATION_KEY, obs_dim + guide_bits) if guide_bits else (OBSERVATION_KEY, obs_dim)
+    return (keys.FEDG_OBSERVATION, obs_dim + guide_bits) if guide_bits else (keys.OBSERVATION, obs_dim)
 
 
 def _with_guide_bit(module, guide_bits: int):
@@ -72,7 +71,7 @@ def _with_guide_bit(module, guide_bits: int):
         return module
     from ..modules import AppendGuideBit
 
-    return TensorDictSequential(AppendGuideBit(num_bits=guide_bits, out_key=FEDG_OBSERVATION_KEY), module)
+    return TensorDictSequential(AppendGuideBit(num_bits=guide_bits, out_key=keys.FEDG_OBSERVATION), module)
 
 
 def make_actor(obs_dim: int, action_spec: TensorSpec, net_cfg: DictConfig, guide_bits: int = 0):
@@ -103,7 +102,7 @@ def make_stochastic_actor(obs_dim: int, action_spec: TensorSpec, net_cfg: DictCo
     low, high = _bounds(action_spec)
     net = nn.Sequential(mlp(obs_dim, 2 * action_spec.shape[-1], net_cfg, normalized_features=_normalized(obs_dim, net_cfg)),
                         NormalParamExtractor())
-    module = TensorDictModule(net, in_keys=[OBSERVATION_KEY], out_keys=["loc", "scale"])
+    module = TensorDictModule(net, in_keys=[keys.OBSERVATION], out_keys=["loc", "scale"])
     return ProbabilisticActor(
         module, in_keys=["loc", "scale"], spec=action_spec, distribution_class=TanhNormal,
         distribution_kwargs={"low": low, "high": high}, return_log_prob=return_log_prob,
@@ -114,4 +113,4 @@ def make_stochastic_actor(obs_dim: int, action_spec: TensorSpec, net_cfg: DictCo
 def make_state_value(obs_dim: int, net_cfg: DictConfig) -> ValueOperator:
     """State value ``observation -> state_value`` (PPO's critic)."""
     return ValueOperator(mlp(obs_dim, 1, net_cfg, normalized_features=_normalized(obs_dim, net_cfg)),
-                         in_keys=[OBSERVATION_KEY], out_keys=["state_value"])
+                         in_keys=[keys.OBSERVATION], out_keys=["state_value"])

@@ -1,6 +1,6 @@
 """Evaluate a trained checkpoint or a baseline policy (``recipes/evaluate.py``): the paper's
-table columns (mean ± std), the estimation bias, a rollout GIF, optionally at another env
-quality than training (paper Fig. 9).
+table columns (mean ± std), the estimation bias, a rollout GIF, optionally at the other env
+quality than training (64² <-> 128²: two of the resolutions of the paper's Fig. 9 transfer).
 
 Policies: ``trained`` (the checkpoint's actor, deterministic), ``pretrained`` (the controller
 shipped for ``env_name``, :mod:`.controllers`), ``heuristic`` (the task family's scripted
@@ -46,9 +46,7 @@ def _baseline_run_config(env_name: str) -> DictConfig:
 
     path = conf_dir() / "env" / f"{env_name}.yaml"
     if not path.is_file():
-        from ..envs import ENVS
-
-        raise ValueError(f"unknown env {env_name!r}; valid: {list(ENVS) + ['pendulum']}")
+        raise ValueError(f"unknown env {env_name!r}; valid: {sorted(p.stem for p in path.parent.glob('*.yaml'))}")
     return OmegaConf.create({"env_name": env_name, "env": OmegaConf.load(path), "features": {"kind": "none"},
                              "fedg": {"enabled": False}, "optim": {"gamma": 0.99}})
 

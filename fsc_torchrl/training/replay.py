@@ -17,10 +17,10 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, RandomSampler, ReplayBuffer
 
-from .collection import SIM_SECONDS_KEY
+from .. import keys
 
 #: entries of a collector batch kept out of the replay buffer (logging only), at every level
-NOT_STORED = ("metrics", "episode_reward", "step_count", "is_init", SIM_SECONDS_KEY)
+NOT_STORED = (keys.METRICS, keys.EPISODE_REWARD, keys.STEP_COUNT, keys.IS_INIT, keys.SIM_SECONDS)
 
 
 def make_replay_buffer(replay_cfg: DictConfig, *, device="cpu", scratch_dir: Optional[Path] = None) -> ReplayBuffer:

@@ -9,12 +9,14 @@ scoop_balls            #Balls (balls_in_spoon), Reward (episode return)
 scoop_target_balls     Suc. Rate % (success), Reward, #Good (good_in_spoon), #Bad (bad_in_spoon)
 squeeze_double_walls   #Balls (balls_in_net), Reward
 squeeze_single_wall    #Balls (balls_in_net), Reward
-squeeze_target_balls   #Good (good_in_net), #Bad (bad_in_net), G/B, Reward, #Steps
+squeeze_target_balls   #Good (good_in_net), #Bad (bad_in_net), G/B, Reward, #Steps (good_in_net reached)
 =====================  =============================================================
 
-``G/B`` is the ratio of the mean #good to the mean #bad (``inf`` with no bad ball);
-``#Steps`` is the mean episode length in control steps (the paper does not define its
-``#Steps`` column; episodes end at the time limit unless the simulation became unstable).
+``G/B`` is the ratio of the mean #good to the mean #bad (``inf`` with no bad ball).
+``#Steps`` is the control step at which the episode's goal was reached: the first step at which
+``good_in_net`` had its final value (the last good ball in; the episode's length where none got
+in). The paper reports 215-257 of 300 steps, so its column cannot be the episode length, which
+is always the 300-step time limit. Other envs' tables show ``Length``, the mean episode length.
 Every column gets mean ± std over the episodes (G/B: the ratio only).
 """
 
@@ -27,10 +29,11 @@ import numpy as np
 
 from .evaluation import EvalResult
 
-RETURN, LENGTH, RATIO = "__return__", "__length__", "__ratio__"
+RETURN, LENGTH, RATIO, REACHED = "__return__", "__length__", "__ratio__", "__reached__"
 PERCENT = 100.0
 
-#: env name -> [(column, source)]; a source is a metric name, RETURN, LENGTH or (RATIO, num, den)
+#: env name -> [(column, source)]; a source is a metric name, RETURN, LENGTH, (RATIO, num, den),
+#: (REACHED, metric) or (metric, factor)
 PAPER_COLUMNS: Dict[str, List[Tuple[str, object]]] = {
     "scoop_balls": [("#Balls", "balls_in_spoon"), ("Reward", RETURN)],
     "scoop_target_balls": [("Suc. Rate %", ("success", PERCENT)), ("Reward", RETURN), ("#Good", "good_in_spoon"),
@@ -38,9 +41,9 @@ PAPER_COLUMNS: Dict[str, List[Tuple[str, object]]] = {
     "squeeze_double_walls": [("#Balls", "balls_in_net"), ("Reward", RETURN)],
     "squeeze_single_wall": [("#Balls", "balls_in_net"), ("Reward", RETURN)],
     "squeeze_target_balls": [("#Good", "good_in_net"), ("#Bad", "bad_in_net"), ("G/B", (RATIO, "good_in_net", "bad_in_net")),
-                             ("Reward", RETURN), ("#Steps", LENGTH)],
+                             ("Reward", RETURN), ("#Steps", (REACHED, "good_in_net"))],
 }
-DEFAULT_COLUMNS = [("Reward", RETURN), ("#Steps", LENGTH)]
+DEFAULT_COLUMNS = [("Reward", RETURN), ("Length", LENGTH)]
 
 
 def columns_for(env_name: str) -> List[Tuple[str, object]]:
@@ -60,6 +63,8 @@ def paper_metrics(env_name: str, result: EvalResult) -> Dict[str, Dict[str, Opti
             out[column] = _stat(result.returns)
         elif source == LENGTH:
             out[column] = _stat(result.lengths)
+        elif isinstance(source, tuple) and source[0] == REACHED:
+            out[column] = _stat(result.reach_steps[source[1]])
         elif isinstance(source, tuple) and source[0] == RATIO:
             good, bad = result.metrics[source[1]].mean(), result.metrics[source[2]].mean()
             out[column] = {"mean": float(good / bad) if bad > 0 else math.inf, "std": None}

@@ -36,14 +36,15 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.record.loggers import generate_exp_name
 
+from .. import keys
 from ..modules.observation_norm import fit_observation_norm, has_observation_norm, is_fitted
 from . import checkpoint as ckpt
 from .algorithms import Algorithm, make_algorithm
 from .baselines import load_baselines
-from .collection import (SIM_SECONDS_KEY, TrainingEnvFactory, copy_for_acting, make_collector, resolve_mode,
+from .collection import (TrainingEnvFactory, copy_for_acting, make_collector, resolve_mode,
                          session_seed, simulator_threads)
 from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, ON_POLICY, SUMMARY_FILE, validate_config
-from .environment import OBSERVATION_KEY, EnvSpecs, episode_length, is_gym_env, make_env, specs_from_config
+from .environment import EnvSpecs, episode_length, is_gym_env, make_env, specs_from_config
 from .evaluation import EvalResult, run_episodes
 from .exploration import make_exploration
 from .interrupt import StopRequest
@@ -146,7 +147,6 @@ class Trainer:
         self.last_eval: Optional[EvalResult] = None
         self.latest: Dict[str, float] = {}
         self.checkpoint_path: Optional[Path] = None
-        self._warned_no_subgoal = False
         self._obs_norm_pending: Optional[bool] = None  # decided at the first batch (after a restore)
         if resuming:
             self._restore()
@@ -156,7 +156,9 @@ class Trainer:
     # -- construction ---------------------------------------------------------------------------
     def _build_policy(self) -> None:
         if self.cfg.fedg.enabled and not self.specs.has_subgoal_reward:
-            raise ValueError(f"fedg=on needs the env's subgoal_reward; env {self.cfg.env_name!r} has none")
+            raise ValueError(f"fedg=on needs a task with a sub-goal region (its subgoal_reward); env "
+                             f"{self.cfg.env_name!r} defines none (no 2D fluid task does; env=pendulum_subgoal is a "
+                             f"sanity task with one)")
         self.policy, self.noise, self.selector = self._exploring(self.algorithm.policy, int(self.cfg.seed))
 
     def _exploring(self, core, seed: int) -> tuple:
@@ -193,7 +195,8 @@ class Trainer:
             self.buffers[GUIDE_BUFFER] = make_replay_buffer(cfg.replay, device=cfg.device, scratch_dir=scratch / GUIDE_BUFFER)
             self.router = FEDGRouter(subgoal_atol=cfg.fedg.subgoal_atol, subgoal_terminates=cfg.fedg.subgoal_terminates)
             self.sampler = MixedReplaySampler(self.buffers[TASK_BUFFER], self.buffers[GUIDE_BUFFER],
-                                              ratio=tuple(cfg.fedg.ratio))
+                                              ratio=tuple(cfg.fedg.ratio),
+                                              batch_per_buffer=bool(cfg.fedg.get("batch_per_buffer", False)))
         else:
             self.sampler = self.buffers[TASK_BUFFER]
 
@@ -252,12 +255,7 @@ class Trainer:
         if not rows.numel():
             return
         if self.router is not None:
-            _, num_guide = self.router.extend(rows, self.buffers[TASK_BUFFER], self.buffers[GUIDE_BUFFER])
-            if num_guide == rows.numel() and not self._warned_no_subgoal:
-                self._warned_no_subgoal = True
-                log.warning("r_Omega(s) was 0 at every stored state so far: env %r may define no sub-goal "
-                            "(the 2D tasks define none), so D_Omega trains the guide on a zero reward",
-                            self.cfg.env_name)
+            self.router.extend(rows, self.buffers[TASK_BUFFER], self.buffers[GUIDE_BUFFER])
         else:
             self.buffers[TASK_BUFFER].extend(rows)
 
@@ -271,10 +269,10 @@ class Trainer:
         if not count:
             return {}
         nxt = batch.get("next")
-        out = {"train/episode_return": nxt.get("episode_reward").reshape(batch.shape)[done].float().mean().item(),
-               "train/episode_length": nxt.get("step_count").reshape(batch.shape)[done].float().mean().item()}
-        if "metrics" in nxt.keys():
-            for key, value in nxt.get("metrics").items():
+        out = {"train/episode_return": nxt.get(keys.EPISODE_REWARD).reshape(batch.shape)[done].float().mean().item(),
+               "train/episode_length": nxt.get(keys.STEP_COUNT).reshape(batch.shape)[done].float().mean().item()}
+        if keys.METRICS in nxt.keys():
+            for key, value in nxt.get(keys.METRICS).items():
                 out[f"train/metrics/{key}"] = value.reshape(batch.shape)[done].float().mean().item()
         return out
 
@@ -296,11 +294,11 @@ class Trainer:
         if not self._obs_norm_pending:
             return
         if self.algorithm.on_policy:
-            observations = batch.get(OBSERVATION_KEY)
+            observations = batch.get(keys.OBSERVATION)
         else:
             if self.counters.frames < int(self.cfg.optim.learning_starts):
                 return
-            observations = torch.cat([b[:len(b)].get(OBSERVATION_KEY).reshape(-1, self.specs.observation_dim)
+            observations = torch.cat([b[:len(b)].get(keys.OBSERVATION).reshape(-1, self.specs.observation_dim)
                                       for b in self.buffers.values() if len(b)])
         observations = observations.reshape(-1, self.specs.observation_dim)
         fit_observation_norm(self.algorithm.loss, observations)
@@ -335,7 +333,7 @@ class Trainer:
 
     @staticmethod
     def _sim_seconds(batch: TensorDictBase) -> float:
-        key = ("next", SIM_SECONDS_KEY)
+        key = ("next", keys.SIM_SECONDS)
         return float(batch.get(key).sum()) if key in batch.keys(True) else 0.0
 
     def evaluate(self) -> EvalResult:

@@ -11,7 +11,7 @@ collector:
   num_envs: 8
   frames_per_batch: 1000
   total_frames: 5000000
-  init_random_frames: 25000   # uniform warm-up (TD3 reference default)
+  init_random_frames: 80000   # uniform warm-up: the authors' start_timesteps (reference notes C)
 network:
   hidden: [400, 300]
   activation: relu
