@@ -7,11 +7,9 @@ domain's hold box ``[hold_lo, hold_hi]`` (one cell beyond the tank walls), so a 
 the support from that box receives no fluid: that band outside the tank walls is the boundary,
 and the mask is True on the nodes that can hold fluid.
 
-Measured on collected small-quality data: fluid never reaches the boundary; only the particles
-of a rigid ball pressed against a domain wall occasionally do (the rigid projection can place
-them slightly beyond the hold box): 7 of 3952 scoop_balls frames, 408 of 3263
-squeeze_single_wall frames (balls against the right domain wall), 0 of 3775
-squeeze_double_walls frames. The mask deliberately ignores those cells, so the features do not
+On collected data fluid never reaches the boundary; only the particles of a rigid ball pressed
+against a domain wall occasionally do (the rigid projection can place them slightly beyond the
+hold box; counts: docs/design/measurements.md). The mask deliberately ignores those cells, so the features do not
 depend on that artefact; :func:`fsc_torchrl.features.collection.collect_fields` counts such frames.
 """
 

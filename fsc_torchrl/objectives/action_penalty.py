@@ -4,10 +4,8 @@ A deterministic actor squashes its output ``u`` into the action box, ``a = tanh(
 Its loss ``-Q(s, π(s))`` pushes ``u`` wherever the critic's action gradient points; with
 Adam every step has about the same size however small and noisy that gradient is, so where the
 critic barely tells actions apart (fluid tasks: an action moves the solids slowly) ``u`` drifts
-outwards and the actions saturate. Measured on squeeze_double_walls (TD3, cpu preset): the 95th
-percentile of ``|u|`` grew from 0.1 to 13 within 40k frames and 65% of the actions sat in a
-corner of the box, where ``d tanh/du ≈ 4e-11`` leaves the actor no gradient to come back (its
-return fell from 490 to 299). The penalty adds a restoring force beyond a free range ``|u| <= u_0`` (``limit``):
+outwards and the actions saturate in a corner of the box, where tanh's slope leaves the actor no
+gradient to come back (measured on squeeze_double_walls: docs/design/measurements.md). The penalty adds a restoring force beyond a free range ``|u| <= u_0`` (``limit``):
 
 .. math::
 

@@ -21,8 +21,8 @@ class FastSACLoss(SACLoss):
     :class:`~fsc_torchrl.objectives.stacked_mlp.StackedMLP` instead of TorchRL's parameter
     swapping and ``vmap``.
 
-    Why a subclass: SACLoss itself costs 9.2 ms per update at the cpu preset against 5.8 ms for
-    the same math in plain PyTorch (one thread), mostly TensorDict / vmap work. The distribution
+    Why a subclass: SACLoss itself spends a large share of an update at the cpu preset in
+    TensorDict / vmap work (figures: docs/design/measurements.md). The distribution
     is the actor's own (its ``distribution_class`` and ``distribution_kwargs``), sampled with
     TorchRL's ``compute_rsample_log_prob``, so the random draws and the math are SACLoss's.
     Applies to a ``ProbabilisticActor`` of a ``TensorDictModule`` head (MLP +

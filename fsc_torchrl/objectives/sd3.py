@@ -35,9 +35,9 @@ stored as stacked functional parameters (``convert_to_functional(..., expand_dim
 Networks that are ``TensorDictModule`` s over MLPs (``nn.Linear``, ``nn.LayerNorm``, elementwise
 activations, :class:`~fsc_torchrl.modules.ScaledTanh`) are evaluated by
 :class:`~fsc_torchrl.objectives.stacked_mlp.StackedMLP` instead of TorchRL's ``vmap`` over the
-module (same math; at the cpu preset a two-step update spends 3-5 ms less in TensorDict / vmap /
-parameter swapping and the target's first critic layer is computed once per state instead of once
-per sampled action); any other module (e.g. FEDG's guide-bit networks) keeps the ``vmap`` path.
+module (same math, without TensorDict / vmap / parameter swapping, and the target's first critic
+layer computed once per state instead of once per sampled action; figures:
+docs/design/measurements.md); any other module (e.g. FEDG's guide-bit networks) keeps the ``vmap`` path.
 """
 
 from __future__ import annotations

@@ -12,8 +12,8 @@ class ForeachSoftUpdate(SoftUpdate):
     ``torch._foreach_lerp_`` over every pair.
 
     Why not SoftUpdate itself: its ``step`` runs ``TensorDict.data`` and ``TensorDict.lerp_`` per
-    network, ~1.9 ms per update under a profiler at the Pendulum scale, a tenth of the whole
-    update; the fused call over the same tensors is ~0.1 ms.
+    network, a tenth of a small update; the fused call over the same tensors is ~20x cheaper
+    (figures: docs/design/measurements.md).
     """
 
     @torch.no_grad()

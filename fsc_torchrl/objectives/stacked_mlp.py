@@ -1,9 +1,9 @@
 r"""A lean forward pass of MLP networks over (stacked) functional parameters, for the losses.
 
 TorchRL's losses evaluate twin networks with ``vmap`` over a ``TensorDictModule`` whose
-parameters are swapped in from a stacked ``TensorDictParams`` (``[2, ...]`` leaves). That costs
-3-5 ms of TensorDict / vmap / parameter-swapping work per SD3 update at the cpu preset (12.9k
-Python calls per update against 1.5k for the same math in plain PyTorch). :class:`StackedMLP`
+parameters are swapped in from a stacked ``TensorDictParams`` (``[2, ...]`` leaves): many
+Python-level TensorDict / vmap calls per update for a handful of matrix products (figures:
+docs/design/measurements.md). :class:`StackedMLP`
 reads the same parameters and computes the same function with a handful of tensor operations:
 
 * ``nn.Linear``: one ``torch.baddbmm`` for all twins with the bias fused (``F.linear`` for

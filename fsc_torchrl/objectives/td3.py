@@ -17,8 +17,8 @@ class FastTD3Loss(TD3Loss):
     through :class:`~fsc_torchrl.objectives.stacked_mlp.StackedMLP` instead of TorchRL's
     parameter swapping and ``vmap``.
 
-    Why a subclass: TD3Loss itself spends ~3.5 ms per update in TensorDict / vmap work at the cpu
-    preset (7.1 ms against 3.5 ms for the same math in plain PyTorch, one thread). The math, the
+    Why a subclass: TD3Loss itself spends about half of an update at the cpu preset in
+    TensorDict / vmap work (figures: docs/design/measurements.md). The math, the
     random draws (``torch.randn_like(action)`` first, as TD3Loss) and the outputs are TD3Loss's;
     networks :class:`StackedMLP` does not understand keep TD3Loss's code.
 

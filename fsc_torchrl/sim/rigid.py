@@ -18,10 +18,9 @@ stress can build up (the authors' code projects positions only).
 Rigid particles carry no elastic stress but do answer volume change with the fluid's pressure
 (their J follows the grid's velocity divergence before the projection): fluid pushing into a
 body compresses its particles, whose pressure pushes it back out. Without this, fluid seeps
-into shape-matched bodies through the shared grid nodes (measured: 40-60 fluid particles inside
-a floating 512-particle box after 1.5 s, drafts 16-41% too deep); with it, none, and floating
-drafts agree with Archimedes within a third of a cell (``recipes/validate_physics.py
-case=flotation``). Bodies that a material-aware
+into shape-matched bodies through the shared grid nodes and floating drafts come out too deep;
+with it none does and drafts agree with Archimedes (``recipes/validate_physics.py
+case=flotation``; figures: docs/design/measurements.md). Bodies that a material-aware
 collider touches are then moved out of it as a whole and lose their inward velocity.
 Soft (elastic) bodies are only tracked: the same statistics, no projection.
 """

@@ -50,8 +50,8 @@ def init_taichi(arch: str = "cpu", threads: Optional[int] = None, debug: bool = 
     debug:
         Taichi debug mode (bounds checks; slow).
     fast_compile:
-        Skip Taichi's advanced optimisations: kernels compile about 4x faster (3D: 3 s instead
-        of 12 s) and run about 1.4x slower. For tests and short scripts.
+        Skip Taichi's advanced optimisations: kernels compile several times faster and run
+        somewhat slower (docs/design/measurements.md). For tests and short scripts.
     """
     global _RUNTIME
     if arch not in ARCHS:

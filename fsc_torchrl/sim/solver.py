@@ -7,8 +7,8 @@ one particle or grid node is written once, as Taichi functions, and run by one o
 ``env_parallel`` (CPU)
     one parallel loop over envs; each env's thread runs all substeps of a control step
     (drivers, emission, P2G, grid update, G2P, shape matching) with plain read-modify-write
-    scatter. One launch per control step, no float atomics, deterministic (measured fastest on
-    CPU: atomics in P2G cost 3-5x there).
+    scatter. One launch per control step, no float atomics, deterministic (the fastest on a
+    CPU, where atomics in P2G cost several times more).
 ``particle_parallel`` (GPU)
     one launch per phase and substep, each parallel over all envs' particles or nodes, with
     atomic scatter.
@@ -22,9 +22,8 @@ Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupli
     One velocity field for everything (plain MPM): a body moves with the average velocity of
     the nodes its particles touch, fluid included, and its particles answer volume change with
     the fluid's pressure (see rigid.py). A body only 1-3 cells in radius drags a halo of fluid
-    with it and rises far slower than physics says (a scoop ball, 1.3 cells in radius: 0.15 of
-    a drag-limited ideal speed; ``recipes/validate_physics.py case=buoyant_rise``). The
-    benchmark tasks' heuristics and results are tuned for it.
+    with it and rises far slower than physics says (``recipes/validate_physics.py
+    case=buoyant_rise``). The benchmark tasks' heuristics and results are tuned for it.
 ``two_phase``
     Bodies carry their own momentum on a second grid field; fluid (with elastic solids) and
     bodies share one pressure. Every particle's stress goes into one force per node, which each
@@ -32,10 +31,10 @@ Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupli
     ``-alpha_k grad p``), and the volume ratio ``J`` of fluid and rigid particles follows the
     divergence of the volume-weighted mixture velocity, so fluid pushed into a body is
     compressed and pushed back. The phases slip past each other (inviscid); drivers scatter
-    into both fields, so they push fluid and bodies alike. Small bodies rise 1.5-2.3x as fast
-    as with ``shared`` (nearer to the ideal) at ~1.5x the cost per step; nothing stops fluid
-    from overlapping a body except that pressure (up to 14 fluid particles inside a rising
-    ball of 1.3 cells radius).
+    into both fields, so they push fluid and bodies alike. Small bodies rise faster than with
+    ``shared`` (nearer to the ideal) at a higher cost per step; nothing stops fluid from
+    overlapping a body except that pressure, so a few fluid particles can sit inside a small
+    rising ball. Figures of both: docs/design/measurements.md.
 """
 
 
@@ -65,9 +64,8 @@ J_MIN = 0.05  # floor on the fluid volume ratio: keeps the pressure finite under
 
 def env_loop_stride(num_envs: int) -> int:
     """Taichi's CPU thread pool runs a parallel loop on one thread unless it has more than
-    about 600 chunks (measured with Taichi 1.7.4: 8 envs of work ran at 1.0 core, padded to 2048
-    iterations at 1.95 cores). Env-parallel loops therefore run ``num_envs * stride`` iterations
-    and work on every ``stride``-th one."""
+    about 600 chunks (docs/design/measurements.md), so env-parallel loops run
+    ``num_envs * stride`` iterations and work on every ``stride``-th one."""
     return max(1, -(-ENV_LOOP_MIN_ITERATIONS // num_envs))
 
 

@@ -40,8 +40,8 @@ ACTOR_DIAGNOSTICS = ("pretanh_abs", "saturated_fraction")
 
 
 def adam(params, lr: float) -> torch.optim.Adam:
-    """``torch.optim.Adam(params, lr=lr)`` with the fused kernel (the same update; 4.6 -> 3.5 ms
-    per TD3 update at the cpu preset against the default per-tensor loop, one thread)."""
+    """``torch.optim.Adam(params, lr=lr)`` with the fused kernel: the same update, faster than the
+    default per-tensor loop on the CPU (figures: docs/design/measurements.md)."""
     return torch.optim.Adam(params, lr=lr, fused=True)
 
 

@@ -4,9 +4,9 @@ By default glibc serves blocks above a dynamic threshold (128 KiB at first) with
 gives them back to the OS on ``free``, and trims the top of the heap beyond 128 KiB. A training
 update allocates and frees the same multi-megabyte temporaries every time (e.g. the twin critics'
 ``[2, 2, K, M, 128]`` activations of the SD3 targets, ~5 MB each at the cpu preset), so the
-kernel hands out and zero-fills fresh pages on every update: about 5 300 minor page faults and
-~14 ms of kernel time per two-step SD3 update at the cpu preset (34 -> ~20 ms with these settings,
-one torch thread). :func:`keep_freed_memory_for_reuse` raises the three thresholds at run time.
+kernel hands out and zero-fills fresh pages on every update, a large share of a two-step SD3
+update at the cpu preset (figures: docs/design/measurements.md).
+:func:`keep_freed_memory_for_reuse` raises the three thresholds at run time.
 """
 
 from __future__ import annotations
