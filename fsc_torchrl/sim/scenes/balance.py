@@ -1,0 +1,95 @@
+"""The authors' 3D balance scene."""
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from ..config import Domain
+from ..scene import SceneBuilder
+from .spec import SceneSpec, ball_points
+
+@dataclass(frozen=True)
+class BalanceScene(SceneSpec):
+    """The authors' 3D balance scene: a spout under two heavy balls in a thin slab of fluid
+    region; the spout fills a pool of reserved fluid particles, fluid leaving the region is
+    recycled into the pool.
+
+    At ``quality=1``: 80 x 48 x 32 grid (dx 0.02 m), pool of 20 000 particles emitted at dx / 2
+    spacing, balls of ~700 particles (the authors used hollow shells of 700 points; these are
+    filled balls of the same count), dt 2e-4 s x 20 substeps.
+    """
+
+    quality: float = 1.0  #: resolution factor (see the module docstring)
+    size: tuple = (1.6, 0.96, 0.64)  #: domain (m), y up
+    base_dx: float = 0.02  #: grid spacing at quality 1 (m)
+    fluid_density: float = 1.0  #: kg/m^3
+    bulk_modulus: float = 800.0  #: Pa; speed of sound 28.3 m/s
+    gravity: float = 60.0  #: m/s^2, downward
+    base_dt: float = 2.0e-4  #: substep at quality 1 (s); acoustic CFL 0.28
+    base_substeps: int = 20  #: substeps per control step at quality 1 (control step 4 ms)
+    max_grid_speed: Optional[float] = None  #: grid velocity clamp (m/s), None: off
+    #: m; the authors' spout sits at y = 0.06 over a floor at y = 0.02 and removes fluid below
+    #: y = 0.04. Our walls' inner faces lie 3 cells in (the floor at y = 0.06), so the spout is
+    #: raised to 0.08 and the removal plane to 0.07, keeping "fluid that falls back is recycled
+    #: before it can pool on the floor".
+    spout_center: tuple = (0.85, 0.08, 0.32)
+    spout_angle: float = 1.5  #: direction (cos a, sin a, 0) (rad from +x towards +y)
+    spout_speed: float = 20.0  #: m/s
+    spout_radius: float = 0.06  #: m (disc diameter 0.12)
+    emit_spacing_cells: float = 0.5  #: spacing of emitted particles in grid cells
+    base_pool: int = 20000  #: reserved fluid particles at quality 1 (scaled by quality^3)
+    #: (lo, hi) (m): fluid leaving it is recycled. The authors' (0.04, 0.04, 0.17)-(1.56, 0.92,
+    #: 0.47) lies partly outside our walls (inner faces at 0.06 / 1.54 in x, 0.90 in y), where
+    #: fluid would never leave and would film the walls; this box is one cell inside them.
+    fluid_region: tuple = ((0.08, 0.07, 0.17), (1.52, 0.88, 0.47))
+    ball_radius: float = 0.05  #: m
+    ball_density: float = 4.0  #: kg/m^3
+    ball_centers: tuple = ((0.75, 0.75, 0.32), (0.95, 0.73, 0.32))  #: m
+    base_ball_particles: int = 700  #: per ball at quality 1 (scaled by quality^3)
+
+    dim = 3
+    has_driver = False
+    has_spout = True
+
+    @property
+    def dx(self) -> float:
+        return self.base_dx / self.quality
+
+    @property
+    def n_pool(self) -> int:
+        return self._count(self.base_pool)
+
+    @property
+    def n_ball(self) -> int:
+        return self._count(self.base_ball_particles)
+
+    @property
+    def domain(self) -> Domain:
+        return Domain(self.size, dx=self.dx)
+
+    @property
+    def spout_direction(self) -> tuple:
+        return (math.cos(self.spout_angle), math.sin(self.spout_angle), 0.0)
+
+    def spout_commands(self, num_envs: int) -> tuple:
+        """The reset pose of the spout for every env, as :meth:`MPMSolver.set_spout_commands`
+        arguments ``(center [B, 1, 3], direction [B, 1, 3], speed [B, 1], radius [B, 1])``."""
+        b = int(num_envs)
+        return (np.tile(np.asarray(self.spout_center, np.float32), (b, 1, 1)),
+                np.tile(np.asarray(self.spout_direction, np.float32), (b, 1, 1)),
+                np.full((b, 1), self.spout_speed, np.float32), np.full((b, 1), self.spout_radius, np.float32))
+
+    def build(self, rng: Optional[np.random.Generator] = None) -> tuple:
+        rng = rng if rng is not None else np.random.default_rng()
+        sb = SceneBuilder(self.domain, self.fluid, rng=rng, particle_spacing=self.emit_spacing_cells * self.dx)
+        for c in self.ball_centers:
+            pts, spacing = ball_points(self.ball_radius, c, self.n_ball, 3)
+            sb.add_body(pts, density=self.ball_density, spacing=spacing)
+        sb.add_spout(self.spout_center, self.spout_direction, speed=self.spout_speed, radius=self.spout_radius,
+                     spacing=self.emit_spacing_cells * self.dx)
+        sb.reserve_fluid(self.n_pool)
+        sb.set_fluid_region(*self.fluid_region)
+        return sb.build()
+
