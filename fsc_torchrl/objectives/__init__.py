@@ -5,9 +5,10 @@ update."""
 from .multistep_sd3 import TwoStepSD3Loss
 from .ppo import FastClipPPOLoss
 from .sac import FastSACLoss
-from .sd3 import SD3Loss, TwinActorPolicy
+from .sd3 import SD3Loss
 from .soft_update import ForeachSoftUpdate
 from .stacked_mlp import StackedMLP
 from .td3 import FastTD3Loss
+from .twins import TwinActorPolicy
 
 __all__ = ["FastClipPPOLoss", "FastSACLoss", "FastTD3Loss", "ForeachSoftUpdate", "SD3Loss", "StackedMLP", "TwinActorPolicy", "TwoStepSD3Loss"]

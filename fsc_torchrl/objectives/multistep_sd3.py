@@ -51,7 +51,8 @@ from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 
 from ..data.multistep import next_level_key, TRANSITION_VALID_KEY
-from .sd3 import NUM_TWINS, SD3Loss
+from .sd3 import SD3Loss
+from .twins import NUM_TWINS
 
 #: Bellman operators over the horizons of a row
 OPERATORS = ("max", "nstep")

@@ -30,7 +30,7 @@ stored as stacked functional parameters (``convert_to_functional(..., expand_dim
   gradients go to the stacked parameters.)
 * critics: as TD3Loss (one module: two re-initialised copies; a list: stacked as given).
 
-:class:`TwinActorPolicy` acts with SD3's rule over both actors.
+:class:`~fsc_torchrl.objectives.twins.TwinActorPolicy` acts with SD3's rule over both actors.
 
 Networks that are ``TensorDictModule`` s over MLPs (``nn.Linear``, ``nn.LayerNorm``, elementwise
 activations, :class:`~fsc_torchrl.modules.ScaledTanh`) are evaluated by
@@ -47,9 +47,8 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
-from tensordict.nn import dispatch, TensorDictModule, TensorDictModuleBase
+from tensordict.nn import dispatch, TensorDictModule
 from tensordict.utils import NestedKey
-from torch import nn
 from torch.distributions import Normal
 
 from torchrl.data.tensor_specs import Bounded, Composite, TensorSpec
@@ -64,10 +63,7 @@ from torchrl.objectives.utils import (
 
 from .action_penalty import diagnostics, penalty, pretanh_from_action
 from .stacked_mlp import cached_leaves, flat_inputs, StackedMLP
-
-#: SD3 is defined with two actors and two critics, paired one to one
-NUM_TWINS = 2
-
+from .twins import NUM_TWINS, share_twin_storage
 
 def _action_bounds(
     action_spec: TensorSpec | None, bounds: tuple | None, action_key: NestedKey
@@ -95,31 +91,6 @@ def _action_bounds(
     if (low > high).any():
         raise ValueError(f"action low bound {low} is above the high bound {high}")
     return low, high
-
-
-def share_twin_storage(module: nn.Module, stacked: TensorDictBase, index: int) -> None:
-    """Make the parameters and buffers of ``module`` views of copy ``index`` of ``stacked``.
-
-    Parameters
-    ----------
-    module
-        The module whose parameters were stacked (``TensorDict.from_modules``).
-    stacked
-        The stacked parameters (leaves ``[N, ...]``, keys as ``TensorDict.from_module(module)``).
-    index
-        Which copy ``module`` becomes.
-
-    After it, in-place updates of ``stacked`` (optimiser steps, ``load_state_dict``) are seen by
-    ``module``; ``module``'s parameters are new leaves (gradients never reach them).
-    """
-    for key, value in stacked.items(True, True):
-        *path, name = key
-        owner = module.get_submodule(".".join(path))
-        view = value.data[index]
-        if name in owner._parameters:
-            setattr(owner, name, nn.Parameter(view, requires_grad=owner._parameters[name].requires_grad))
-        else:
-            owner._buffers[name] = view
 
 
 class SD3Loss(LossModule):
@@ -588,27 +559,3 @@ class SD3Loss(LossModule):
             **hp,
         )
         return self
-
-
-class TwinActorPolicy(TensorDictModuleBase):
-    """SD3's acting rule: both actors propose an action, the one its own critic values more is
-    taken (Pan et al. 2020; authors' ``select_action``). Reads the loss's *current* parameters,
-    so it always acts with the trained actors. Add exploration noise after it
-    (e.g. ``TensorDictSequential(TwinActorPolicy(loss), PinkNoiseModule(...))``).
-    """
-
-    def __init__(self, loss: SD3Loss) -> None:
-        super().__init__()
-        self.loss = loss
-        self.action_key = loss.tensor_keys.action
-        self.in_keys = loss._state_keys
-        self.out_keys = [self.action_key]
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        with torch.no_grad():
-            actions, q = self.loss._actions_and_own_q(tensordict, detach_critic=False)
-            best = q.argmax(0)  # [*B]
-            index = best.reshape(1, *best.shape, *([1] * (actions.ndim - best.ndim - 1)))
-            action = actions.gather(0, index.expand(1, *actions.shape[1:])).squeeze(0)
-        tensordict.set(self.action_key, action)
-        return tensordict
