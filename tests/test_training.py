@@ -235,9 +235,25 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
     ("2sd3", []), ("sac", []), ("ppo", ["algo.epochs=2"]),
 ])
 def test_other_algos_noises_and_storages_train(tmp_path, algo, extra):
+    from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
+
+    from fsc_torchrl.modules import PinkNoiseModule
+    from fsc_torchrl.objectives import FastClipPPOLoss, FastSACLoss, FastTD3Loss, SD3Loss, TwoStepSD3Loss
+
     run_dir = tmp_path / algo
-    summary = train(tiny(run_dir, f"algo={algo}", "collector.total_frames=400", *extra))
+    trainer = Trainer(tiny(run_dir, f"algo={algo}", "collector.total_frames=400", *extra))
+    # the overrides took effect (an ignored one would still train to a finite return)
+    loss_class = {"td3": FastTD3Loss, "sd3": SD3Loss, "n_step_sd3": TwoStepSD3Loss, "2sd3": TwoStepSD3Loss,
+                  "sac": FastSACLoss, "ppo": FastClipPPOLoss}[algo]
+    assert type(trainer.algorithm.loss) is loss_class
+    assert trainer.algorithm.num_steps == {"td3": 1, "sd3": 1, "n_step_sd3": 3, "2sd3": 2, "sac": 1, "ppo": 0}[algo]
+    noise_class = {"td3": OrnsteinUhlenbeckProcessModule, "sd3": AdditiveGaussianModule,
+                   "n_step_sd3": PinkNoiseModule, "2sd3": PinkNoiseModule}.get(algo)
+    assert (trainer.noise is None) if noise_class is None else isinstance(trainer.noise, noise_class)
+    summary = trainer.run()
     assert summary["frames"] == 400 and summary["updates"] > 0
+    if algo == "ppo":  # epochs x minibatches of each 100-frame batch (minibatch 64: 2 per pass)
+        assert summary["updates"] == 4 * 2 * 2
     assert summary["replay_size"] == (0 if algo == "ppo" else 400)
     assert torch.isfinite(torch.tensor(summary["final_eval_return"]))
     if "replay.storage=disk" in extra:
