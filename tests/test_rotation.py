@@ -5,7 +5,7 @@ import pytest
 import taichi as ti
 
 from fsc_torchrl.sim.geometry import rotation_3d
-from fsc_torchrl.sim.materials import extract_rotation_3d, polar_rotation
+from fsc_torchrl.sim.rotations import extract_rotation_3d, polar_rotation
 
 _out = None
 

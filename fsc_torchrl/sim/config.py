@@ -10,9 +10,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import Optional, Sequence
 
-BOUNDARY_TYPES = ("slip", "sticky", "open")
+
+class Face(IntEnum):
+    """Condition on a domain face (see :class:`Domain`); the solver compiles it in as an int."""
+
+    SLIP = 0  #: no penetration, free tangential motion
+    STICKY = 1  #: no motion
+    OPEN = 2  #: no wall: fluid that crosses the face is removed, solids are held inside
+
+    @classmethod
+    def parse(cls, name) -> "Face":
+        return name if isinstance(name, cls) else cls[str(name).upper()]
+
+
+BOUNDARY_TYPES = tuple(face.name.lower() for face in Face)
 SCHEDULES = ("auto", "env_parallel", "particle_parallel")
 RIGID_COUPLINGS = ("shared", "two_phase")
 

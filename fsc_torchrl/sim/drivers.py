@@ -10,7 +10,7 @@ and never updated from it (one-way kinematic coupling).
 import numpy as np
 import taichi as ti
 
-from .materials import rotation_2d
+from .rotations import axis_angle_rotation, cross_product_matrix, rotation_2d
 from .scene import SceneLayout, angular_dim
 
 
@@ -21,7 +21,7 @@ def skew_velocity_gradient(omega, dim: ti.template()):
     if ti.static(dim == 2):
         g = ti.Matrix([[0.0, -omega[0]], [omega[0], 0.0]])
     else:
-        g = ti.Matrix([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
+        g = cross_product_matrix(omega)
     return g
 
 
@@ -32,14 +32,12 @@ def rotate_offset_velocity(omega, r, dim: ti.template()):
 
 
 @ti.func
-def rodrigues(w, dt):
-    """Rotation by the angle ``|w| dt`` about ``w`` (3D)."""
+def rotation_over_step(w, dt):
+    """Rotation by the angular velocity ``w`` over ``dt``: the angle ``|w| dt`` about ``w`` (3D)."""
     theta = w.norm() * dt
     r = ti.Matrix.identity(ti.f32, 3)
     if theta > 1e-12:
-        k = w / w.norm()
-        kx = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        r = r + ti.sin(theta) * kx + (1.0 - ti.cos(theta)) * kx @ kx
+        r = axis_angle_rotation(w / w.norm(), theta)
     return r
 
 
@@ -85,7 +83,7 @@ class Drivers:
                 self.angle[b, k] += self.dt * w[0]
                 rot = rotation_2d(self.angle[b, k])
             else:
-                rot = rodrigues(w, self.dt) @ rot
+                rot = rotation_over_step(w, self.dt) @ rot
                 # re-orthonormalise (Gram-Schmidt on the columns) so rounding cannot build up
                 c0 = rot[:, 0].normalized()
                 c1 = (rot[:, 1] - c0.dot(rot[:, 1]) * c0).normalized()

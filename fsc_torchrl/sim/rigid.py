@@ -30,7 +30,7 @@ import numpy as np
 import taichi as ti
 
 from .drivers import rotate_offset_velocity, skew_velocity_gradient
-from .materials import extract_rotation_3d, polar_rotation
+from .rotations import extract_rotation_3d, polar_rotation
 from .scene import SceneLayout, angular_dim
 
 

@@ -16,6 +16,7 @@ import taichi as ti
 
 from .materials import Material
 from .scene import SceneLayout
+from .stencil import quadratic_stencil, scatter_add, stencil_offsets, stencil_weight
 
 MASS_EPS = 1e-12  # kg: below this a sample node counts as empty
 
@@ -41,31 +42,22 @@ class VelocitySampler:
     def _splat(self, b, p, atomic: ti.template()):
         # node i sits at (i + 0.5) h: shift by half a cell into node coordinates
         xp = ti.Vector([self.p.x[b, p][a] / self.h[a] - 0.5 for a in ti.static(range(self.dim))])
-        base = ti.cast(ti.floor(xp - 0.5), ti.i32)
-        fx = xp - ti.cast(base, ti.f32)
-        w = [0.5 * (1.5 - fx) ** 2, 0.75 - (fx - 1.0) ** 2, 0.5 * (fx - 0.5) ** 2]
+        base, fx, w = quadratic_stencil(xp)
         m = self.p.mass[b, p]
         v = self.p.v[b, p]
         c = self.p.C[b, p]
-        for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
+        for off in ti.static(stencil_offsets(self.dim)):
             idx = base + off
             inside = 1
             for a in ti.static(range(self.dim)):
                 if idx[a] < 0 or idx[a] >= self.res[a]:
                     inside = 0
             if inside:
-                weight = 1.0
-                dpos = ti.Vector.zero(ti.f32, self.dim)
-                for a in ti.static(range(self.dim)):
-                    weight *= w[off[a]][a]
-                    dpos[a] = (off[a] - fx[a]) * self.h[a]
+                weight = stencil_weight(w, off)
+                dpos = ti.Vector([(off[a] - fx[a]) * self.h[a] for a in ti.static(range(self.dim))])  # m
                 mom = weight * m * (v + c @ dpos)
-                if ti.static(atomic):
-                    ti.atomic_add(self.mom[b, idx], mom)
-                    ti.atomic_add(self.mass[b, idx], weight * m)
-                else:
-                    self.mom[b, idx] = self.mom[b, idx] + mom
-                    self.mass[b, idx] = self.mass[b, idx] + weight * m
+                scatter_add(self.mom, b, idx, mom, atomic)
+                scatter_add(self.mass, b, idx, weight * m, atomic)
 
     @ti.func
     def _write(self, b, node, out: ti.template()):

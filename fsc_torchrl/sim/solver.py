@@ -16,7 +16,7 @@ one particle or grid node is written once, as Taichi functions, and run by one o
 MLS-MPM (Hu et al. 2018) with quadratic B-splines and APIC transfer; substep order: drivers,
 walls and spouts move; clear grid; P2G; grid update (gravity, walls); G2P; rigid projection.
 
-Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupling``):
+Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupling``; coupling.py):
 
 ``shared`` (default)
     One velocity field for everything (plain MPM): a body moves with the average velocity of
@@ -43,8 +43,10 @@ from typing import Optional, Sequence
 import numpy as np
 import taichi as ti
 
+from .boundary import DomainBoundary
 from .colliders import Colliders
 from .config import SolverConfig
+from .coupling import COUPLINGS
 from .drivers import Drivers
 from .materials import Material, fixed_corotated_kirchhoff_stress, fluid_kirchhoff_stress
 from .particles import Particles
@@ -54,10 +56,9 @@ from .runtime import current_runtime, init_taichi
 from .sampling import VelocitySampler
 from .scene import SceneLayout, SceneState, angular_dim
 from .spouts import Spouts
+from .stencil import APIC_D_INV_CELLS, interior_quadratic_stencil
 from .walls import MovingWalls
 
-FACE_CODES = {"slip": 0, "sticky": 1, "open": 2}
-SLIP, STICKY, OPEN = 0, 1, 2
 ENV_LOOP_MIN_ITERATIONS = 2048
 J_MIN = 0.05  # floor on the fluid volume ratio: keeps the pressure finite under extreme compression
 
@@ -125,27 +126,24 @@ class MPMSolver:
         self.bodies = RigidBodies(layout, self.num_envs, self.p, self.colliders)
         self.sampler = VelocitySampler(layout, self.num_envs, self.p, sample_res, self.env_stride)
         self.renderer = Renderer(layout, self.num_envs, self.p, self.walls)
+        # the grid: momentum during P2G, velocity after the grid update (in place, as in every
+        # MPM code); in two_phase the fluid phase's, the coupling owns the bodies'
         self.gv = ti.Vector.field(d, ti.f32, shape=(self.num_envs,) + self.res)
         self.gm = ti.field(ti.f32, shape=(self.num_envs,) + self.res)
-        self.two_phase = config.rigid_coupling == "two_phase" and layout.n_body_particles > 0
-        phase_shape = (self.num_envs,) + (self.res if self.two_phase else (1,) * d)
-        self.gv_b = ti.Vector.field(d, ti.f32, shape=phase_shape)  # body phase: momentum, then velocity
-        self.gm_b = ti.field(ti.f32, shape=phase_shape)
-        self.gvol_b = ti.field(ti.f32, shape=phase_shape)  # body volume; then its volume fraction
-        self.gf_b = ti.Vector.field(d, ti.f32, shape=phase_shape)  # rigid particles' stress impulse
-        # at nodes with body volume only (elsewhere the fluid phase has the node to itself):
-        self.gvol = ti.field(ti.f32, shape=phase_shape)  # fluid-phase volume (fluid, elastic)
-        self.gf = ti.Vector.field(d, ti.f32, shape=phase_shape)  # fluid-phase stress impulse
+        # APIC with quadratic B-splines: C = D^-1 sum_i w_i v_i (x_i - x_p), D = dx^2 / 4 I; with
+        # offsets in cells that is affine_scale * sum_i w_i v_i (off_i - fx)
+        self.affine_scale = APIC_D_INV_CELLS * self.inv_dx  # 1/m
+        self.boundary = DomainBoundary(layout, self.walls, config.max_grid_speed)
+        coupling = config.rigid_coupling if layout.n_body_particles > 0 else "shared"  # no bodies: nothing to split
+        self.coupling = COUPLINGS[coupling](self.gv, self.gm, self.p, self.boundary, self.dx, self.affine_scale)
         self.unstable_flag = ti.field(ti.i32, shape=self.num_envs)
 
         fl = layout.fluid
         self.bulk_modulus, self.viscosity, self.tension = fl.bulk_modulus, fl.viscosity, fl.tension
         self.has_elastic = layout.elastic is not None
         self.mu, self.lam = layout.elastic.lame if self.has_elastic else (0.0, 0.0)
-        self.stress_factor = -self.dt * 4.0 * self.inv_dx**2
-        self.bound = dom.boundary_cells
-        self.faces = [FACE_CODES[f] for f in dom.boundary]
-        self.face_limits = list(zip(dom.hold_lo, dom.hold_hi))
+        # a particle's stress enters P2G as the affine term -dt D^-1 V tau (1/m^2 * s)
+        self.stress_factor = -self.dt * APIC_D_INV_CELLS * self.inv_dx**2
         self.fluid_region = layout.fluid_region
         self.has_fluid_region = layout.fluid_region is not None
         self.n_body_particles = layout.n_body_particles
@@ -153,8 +151,6 @@ class MPMSolver:
         self.capacity = layout.capacity
         self.park = tuple(s / 2 for s in dom.size)  # where removed particles wait (never read)
         self.v_limit = config.instability_speed
-        self.max_grid_speed = config.max_grid_speed
-        self.clamp_grid = config.max_grid_speed is not None
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
         self._loaded = np.zeros(self.num_envs, dtype=bool)
 
@@ -175,14 +171,6 @@ class MPMSolver:
     # physics of one particle / node (shared by both schedules)
     # ---------------------------------------------------------------------------------------
     @ti.func
-    def _weights(self, x):
-        xp = x * self.inv_dx
-        base = ti.cast(xp - 0.5, ti.i32)
-        fx = xp - ti.cast(base, ti.f32)
-        w = [0.5 * (1.5 - fx) ** 2, 0.75 - (fx - 1.0) ** 2, 0.5 * (fx - 0.5) ** 2]
-        return base, fx, w
-
-    @ti.func
     def _stress_impulse(self, b, p, mat, c):
         """``-dt 4/dx^2 V tau``: the particle's stress as the APIC affine term it adds to P2G."""
         tau = ti.Matrix.zero(ti.f32, self.dim, self.dim)
@@ -199,194 +187,64 @@ class MPMSolver:
         return self.stress_factor * self.p.vol[b, p] * tau
 
     @ti.func
-    def _scatter(self, field: ti.template(), b, idx, value, atomic: ti.template()):
-        if ti.static(atomic):
-            ti.atomic_add(field[b, idx], value)
-        else:
-            field[b, idx] = field[b, idx] + value
-
-    @ti.func
     def _p2g(self, b, p, atomic: ti.template()):
         x, v, m, c = self.p.x[b, p], self.p.v[b, p], self.p.mass[b, p], self.p.C[b, p]
         mat = self.p.mat[b, p]
-        base, fx, w = self._weights(x)
+        base, fx, w = interior_quadratic_stencil(x * self.inv_dx)
         stress = self._stress_impulse(b, p, mat, c)
-        # at node base+off a matrix A adds weight * A (off - fx) dx: weight * (A0 + A_dx off)
-        if ti.static(not self.two_phase):
-            a_dx = (m * c + stress) * self.dx
-            q0 = m * v - a_dx @ fx
-            for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
-                weight = 1.0
-                for a in ti.static(range(self.dim)):
-                    weight *= w[off[a]][a]
-                idx = base + off
-                self._scatter(self.gv, b, idx, weight * (q0 + a_dx @ off), atomic)
-                self._scatter(self.gm, b, idx, weight * m, atomic)
-        else:
-            # momentum per phase; at the bodies' nodes the stress impulse is also kept apart, for
-            # the grid update to share it by volume. Bodies scatter first (lower particle
-            # indices; the GPU schedule launches them first), so gvol_b is known here.
-            a_dx = m * c * self.dx
-            s_dx = stress * self.dx
-            q0 = m * v - a_dx @ fx
-            f0 = -s_dx @ fx
-            vol = self.p.vol[b, p] * self.p.J[b, p]
-            for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
-                weight = 1.0
-                for a in ti.static(range(self.dim)):
-                    weight *= w[off[a]][a]
-                idx = base + off
-                mom = weight * (q0 + a_dx @ off)
-                imp = weight * (f0 + s_dx @ off)
-                if mat == int(Material.RIGID):
-                    self._scatter(self.gv_b, b, idx, mom, atomic)
-                    self._scatter(self.gm_b, b, idx, weight * m, atomic)
-                    self._scatter(self.gvol_b, b, idx, weight * vol, atomic)
-                    self._scatter(self.gf_b, b, idx, imp, atomic)
-                else:
-                    self._scatter(self.gm, b, idx, weight * m, atomic)
-                    if mat == int(Material.DRIVER):  # kinematic: pushes bodies as well as fluid
-                        self._scatter(self.gv, b, idx, mom, atomic)
-                        self._scatter(self.gv_b, b, idx, mom, atomic)
-                        self._scatter(self.gm_b, b, idx, weight * m, atomic)
-                    else:
-                        self._scatter(self.gv, b, idx, mom + imp, atomic)
-                        if self.gvol_b[b, idx] > 0.0:
-                            self._scatter(self.gvol, b, idx, weight * vol, atomic)
-                            self._scatter(self.gf, b, idx, imp, atomic)
-
-    @ti.func
-    def _boundary(self, b, node, v):
-        """Domain faces, moving walls and the optional speed clamp on a node velocity."""
-        for a in ti.static(range(self.dim)):
-            lo_face = ti.static(self.faces[2 * a])
-            hi_face = ti.static(self.faces[2 * a + 1])
-            if node[a] <= self.bound:
-                if ti.static(lo_face == SLIP):
-                    v[a] = ti.max(v[a], 0.0)
-                elif ti.static(lo_face == STICKY):
-                    v = ti.Vector.zero(ti.f32, self.dim)
-            if node[a] >= self.res[a] - self.bound:
-                if ti.static(hi_face == SLIP):
-                    v[a] = ti.min(v[a], 0.0)
-                elif ti.static(hi_face == STICKY):
-                    v = ti.Vector.zero(ti.f32, self.dim)
-        self.walls.constrain(b, ti.cast(node, ti.f32) * self.dx, v)
-        if ti.static(self.clamp_grid):
-            v = ti.math.clamp(v, -self.max_grid_speed, self.max_grid_speed)
-        return v
+        self.coupling.scatter(b, p, mat, v, m, c, base, fx, w, stress, atomic)
 
     @ti.func
     def _clear_node(self, b, node):
         self.gv[b, node] = ti.Vector.zero(ti.f32, self.dim)
         self.gm[b, node] = 0.0
-        if ti.static(self.two_phase):
-            self.gv_b[b, node] = ti.Vector.zero(ti.f32, self.dim)
-            self.gf[b, node] = ti.Vector.zero(ti.f32, self.dim)
-            self.gf_b[b, node] = ti.Vector.zero(ti.f32, self.dim)
-            self.gm_b[b, node] = 0.0
-            self.gvol_b[b, node] = 0.0
-            self.gvol[b, node] = 0.0
+        self.coupling.clear_node(b, node)
 
     @ti.func
     def _grid_node(self, b, node):
-        g = self.dt * ti.Vector(self.gravity)
-        m = self.gm[b, node]
-        v = ti.Vector.zero(ti.f32, self.dim)
-        if ti.static(not self.two_phase):
-            if m > 0.0:
-                v = self._boundary(b, node, self.gv[b, node] / m + g)
-        else:
-            vol, vol_b = self.gvol[b, node], self.gvol_b[b, node]
-            phi = 0.0  # the body phase's share of the node's volume and of its stress force
-            if vol_b > 0.0:
-                phi = vol_b / (vol + vol_b)
-            # gv holds the fluid phase's own stress impulse f_f (kept in gf too where phi > 0);
-            # the node's force f_f + f_b goes (1 - phi) to the fluid, phi to the bodies
-            f_f, f_b = self.gf[b, node], self.gf_b[b, node]
-            if m > 0.0:
-                v = self._boundary(b, node, (self.gv[b, node] - phi * f_f + (1.0 - phi) * f_b) / m + g)
-            f = f_f + f_b
-            m_b = self.gm_b[b, node]
-            u = ti.Vector.zero(ti.f32, self.dim)
-            if m_b > 0.0:
-                u = self._boundary(b, node, (self.gv_b[b, node] + phi * f) / m_b + g)
-            self.gv_b[b, node] = u
-            self.gvol_b[b, node] = phi
-        self.gv[b, node] = v
+        self.coupling.update_node(b, node, self.dt * ti.Vector(self.gravity))
 
     @ti.func
-    def _g2p(self, b, p, atomic: ti.template()):
-        x = self.p.x[b, p]
-        mat = self.p.mat[b, p]
-        base, fx, w = self._weights(x)
-        v = ti.Vector.zero(ti.f32, self.dim)
-        s1 = ti.Matrix.zero(ti.f32, self.dim, self.dim)
-        v_mix = ti.Vector.zero(ti.f32, self.dim)  # two-phase: the volume-weighted mixture velocity
-        s1_mix = ti.Matrix.zero(ti.f32, self.dim, self.dim)
-        for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
-            weight = 1.0
-            for a in ti.static(range(self.dim)):
-                weight *= w[off[a]][a]
-            g = self.gv[b, base + off]
-            if ti.static(self.two_phase):
-                phi = self.gvol_b[b, base + off]
-                g_mix = g
-                if phi > 0.0:  # a body's node (rigid particles' nodes all are)
-                    g_b = self.gv_b[b, base + off]
-                    g_mix = g + phi * (g_b - g)
-                    if mat == int(Material.RIGID):
-                        g = g_b
-                v_mix += weight * g_mix
-                s1_mix += weight * g_mix.outer_product(ti.cast(off, ti.f32))
-            v += weight * g
-            s1 += weight * g.outer_product(ti.cast(off, ti.f32))
-        c = 4.0 * self.inv_dx * (s1 - v.outer_product(fx))
-        divergence = c.trace()
-        if ti.static(self.two_phase):
-            divergence = 4.0 * self.inv_dx * (s1_mix.trace() - v_mix.dot(fx))
-        x += self.dt * v
+    def _update_volume_ratio(self, b, p, mat, divergence):
+        """Fluid and rigid particles: ``J`` follows the grid velocity's divergence."""
         if mat == int(Material.FLUID) or mat == int(Material.RIGID):
             j = self.p.J[b, p] * (1.0 + self.dt * divergence)
             if ti.static(not self.tension):
                 j = ti.min(j, 1.0)
             self.p.J[b, p] = ti.max(j, J_MIN)
+
+    @ti.func
+    def _update_deformation_gradient(self, b, p, mat, c):
         if ti.static(self.has_elastic):
             if mat == int(Material.ELASTIC):
                 self.p.F[b, p] = (ti.Matrix.identity(ti.f32, self.dim) + self.dt * c) @ self.p.F[b, p]
-        keep = 1
-        # domain faces: walls hold every particle inside; open faces let fluid out
-        for a in ti.static(range(self.dim)):
-            for side in ti.static(range(2)):
-                face = ti.static(self.faces[2 * a + side])
-                limit = ti.static(self.face_limits[a][side])
-                outside = 0
-                if ti.static(side == 0):
-                    outside = x[a] < limit
-                else:
-                    outside = x[a] > limit
-                if outside:
-                    if ti.static(face == OPEN):
-                        if mat == int(Material.FLUID):
-                            keep = 0
-                    x[a] = limit
-                    if ti.static(face == STICKY):
-                        v = ti.Vector.zero(ti.f32, self.dim)
-                    elif ti.static(side == 0):
-                        v[a] = ti.max(v[a], 0.0)
-                    else:
-                        v[a] = ti.min(v[a], 0.0)
+
+    @ti.func
+    def _inside_fluid_region(self, mat, x):
+        """0 for fluid outside the layout's fluid region (to be removed), else 1."""
+        inside = 1
         if ti.static(self.has_fluid_region):
             if mat == int(Material.FLUID):
                 for a in ti.static(range(self.dim)):
                     if x[a] < self.fluid_region[0][a] or x[a] > self.fluid_region[1][a]:
-                        keep = 0
+                        inside = 0
+        return inside
+
+    @ti.func
+    def _push_out_of_solids(self, b, mat, x: ti.template(), v: ti.template()):
+        """Moving walls, then static colliders (bodies are kept out of colliders by rigid.py)."""
         self.walls.project_particle(b, x, v)
         if ti.static(self.colliders.n > 0):
             if mat != int(Material.RIGID):
                 self.colliders.push_particle(mat, x, v)
+
+    @ti.func
+    def _check_stability(self, b, x, v):
         if _is_bad(v) or _is_bad(x) or v.norm_sqr() > self.v_limit**2:
             self.unstable_flag[b] = 1
+
+    @ti.func
+    def _store_or_free(self, b, p, x, v, c, keep, atomic: ti.template()):
         if keep:
             self.p.x[b, p] = x
             self.p.v[b, p] = v
@@ -395,6 +253,21 @@ class MPMSolver:
             self.p.x[b, p] = ti.Vector(self.park)
             self.p.v[b, p] = ti.Vector.zero(ti.f32, self.dim)
             self.p.push_free(b, p, atomic)
+
+    @ti.func
+    def _g2p(self, b, p, atomic: ti.template()):
+        x = self.p.x[b, p]
+        mat = self.p.mat[b, p]
+        base, fx, w = interior_quadratic_stencil(x * self.inv_dx)
+        v, c, divergence = self.coupling.gather(b, mat, base, fx, w)
+        x += self.dt * v
+        self._update_volume_ratio(b, p, mat, divergence)
+        self._update_deformation_gradient(b, p, mat, c)
+        keep = self.boundary.hold_particle(mat, x, v)
+        keep = keep & self._inside_fluid_region(mat, x)
+        self._push_out_of_solids(b, mat, x, v)
+        self._check_stability(b, x, v)
+        self._store_or_free(b, p, x, v, c, keep, atomic)
 
     # ---------------------------------------------------------------------------------------
     # schedule 1: one thread per env, all substeps in one launch (CPU)
@@ -493,7 +366,7 @@ class MPMSolver:
             if self.drivers.n:
                 self._pp_place_drivers()
             self._pp_clear()
-            if self.two_phase:  # bodies first: the others read their volume on the grid
+            if self.coupling.bodies_scatter_first:  # the others read the bodies' volume on the grid
                 self._pp_p2g(0, self.n_body_particles)
                 self._pp_p2g(self.n_body_particles, self.capacity)
             else:
@@ -644,5 +517,5 @@ class MPMSolver:
             "dim": self.dim, "grid": list(self.res), "dx": self.dx, "dt": self.dt, "substeps": self.substeps,
             "num_envs": self.num_envs, "capacity": self.capacity, "bodies": len(self.layout.bodies),
             "drivers": len(self.layout.drivers), "schedule": self.schedule,
-            "rigid_coupling": "two_phase" if self.two_phase else "shared", "arch": self.arch, "threads": self.threads,
+            "rigid_coupling": self.coupling.name, "arch": self.arch, "threads": self.threads,
         }
