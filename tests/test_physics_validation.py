@@ -190,8 +190,9 @@ def test_flotation_plot(flotation_2d, tmp_path):
 
 
 def test_flotation_3d_archimedes():
-    # ~50 s with fast_compile on 2 shared cores
-    res = V.flotation.run(dims=(3,), density_ratios=(0.5,), cells_per_size_3d=4, duration_3d_s=1.0,
+    # 0.6 s of simulated time (~40 s on 2 shared cores): the box has settled (draft 0.0231 for
+    # the ideal 0.02, within a cell; measured 2026-12-17), 1.0 s cost twice as much
+    res = V.flotation.run(dims=(3,), density_ratios=(0.5,), cells_per_size_3d=4, duration_3d_s=0.6,
                           sound_speed_3d_m_s=15.0, size_m=SIZE)
     assert res["cases"][0]["dim"] == 3
     assert_checks_pass(res, {"draft_within_one_cell_3d", "upright_3d", "stable_3d", "sound_speed_10x_flow_3d"})
