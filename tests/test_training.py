@@ -353,12 +353,13 @@ def test_a_second_signal_stops_at_once():
     """The first SIGINT/SIGTERM asks for a checkpoint and a clean stop; a second one stops now."""
     from fsc_torchrl.training.interrupt import StopRequest
 
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     with StopRequest() as stop:
         os.kill(os.getpid(), signal.SIGTERM)
         assert stop.requested and stop.signal_name == "SIGTERM"
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signal.SIGINT)
-    assert signal.getsignal(signal.SIGINT) is not stop._handle  # the previous handlers are back
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before  # the previous handlers are back
 
 
 def test_a_run_dir_takes_one_trainer_at_a_time(tmp_path):

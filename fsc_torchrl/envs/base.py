@@ -158,9 +158,10 @@ class FluidSolidEnv(EnvBase):
         self.solver = MPMSolver(layout, task.solver_config(), self.num_envs, sample_res=task.sample_res)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._field = torch.zeros(self.solver.sampler.shape, dtype=torch.float32)
-        if tuple(self._field.shape) != (self.num_envs, *field_shape(task, layout)):  # the specs' promise
+        promised = (self.num_envs, *field_shape(task, layout))  # what task_specs declares
+        if tuple(self._field.shape) != promised:
             raise RuntimeError(f"the solver samples fields of shape {tuple(self._field.shape)}, the task's "
-                               f"specs promise {(self.num_envs, *field_shape(task, layout))}")
+                               f"specs promise {promised}")
         self._make_spec()
 
     # -- specs --------------------------------------------------------------------------------

@@ -48,14 +48,6 @@ class ScoopScene(UnitSquareWorld):
 
     # -- derived quantities --------------------------------------------------------------------
     @property
-    def n_fluid(self) -> int:
-        return self._count(self.base_fluid_particles)
-
-    @property
-    def n_ball(self) -> int:
-        return self._count(self.base_ball_particles)
-
-    @property
     def n_spoon(self) -> int:
         return self._count(self.base_spoon_particles)
 

@@ -112,3 +112,12 @@ class UnitSquareWorld(SceneSpec):
     def dx(self) -> float:
         return self.size / self.res
 
+    # each 2D scene sets base_fluid_particles and base_ball_particles (counts at quality 1)
+    @property
+    def n_fluid(self) -> int:
+        return self._count(self.base_fluid_particles)
+
+    @property
+    def n_ball(self) -> int:
+        return self._count(self.base_ball_particles)
+

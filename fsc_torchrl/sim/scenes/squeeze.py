@@ -111,14 +111,6 @@ class SqueezeScene(UnitSquareWorld):
         return 1 if self.single_wall else 2
 
     @property
-    def n_fluid(self) -> int:
-        return self._count(self.base_fluid_particles)
-
-    @property
-    def n_ball(self) -> int:
-        return self._count(self.base_ball_particles)
-
-    @property
     def net_lo(self) -> float:
         """x of the left post's outer face."""
         return self.net_center - self.net_width / 2 - self.net_thickness
