@@ -1,13 +1,14 @@
 # Measure the untrained baselines (uniform random actions, the task's scripted heuristic) that
 # training runs draw beside their learning curves, and store them in
 # fsc_torchrl/training/baselines.json (merged: other entries are kept):
-#   python recipes/baselines.py                                   # every 2D task, small quality
+#   python recipes/baselines.py                                   # every task, small quality
 #   python recipes/baselines.py 'envs=[scoop_balls]' 'qualities=[paper]' episodes=64
 defaults:
   - override hydra/job_logging: stdout
   - _self_
 
-envs: [scoop_balls, scoop_target_balls, squeeze_double_walls, squeeze_single_wall, squeeze_target_balls]
+envs: [scoop_balls, scoop_target_balls, squeeze_double_walls, squeeze_single_wall, squeeze_target_balls,
+       balance_ball, balance_double_ball, balance_cube, balance_cross, balance_octahedron]
 qualities: [small]
 policies: [random, heuristic]
 episodes: 64          # per (env, quality, policy)

@@ -18,6 +18,8 @@ seed: 12345           # initial states of the evaluation episodes (not those of 
 env:                  # overrides of the run's env config (null: keep)
   quality: null       # small | paper: evaluate at another resolution than training
   max_steps: null     # episode length
+  shape: null         # balance tasks: evaluate on another body (ball | cube | cross | octahedron): the
+                      # paper's Table 3 transfer, e.g. checkpoint=<balance_ball run> env.shape=cube
 gamma: null           # discount of the Monte-Carlo returns; null: the run's optim.gamma
 video: true           # rollout.gif of the first episode (benchmark envs)
 video_width: 256

@@ -1,6 +1,6 @@
 """Measure the untrained baselines of the benchmark tasks and store them for the learning curves.
 
-    python recipes/baselines.py                                        # every 2D task, small quality
+    python recipes/baselines.py                                        # every task, small quality
     python recipes/baselines.py 'envs=[scoop_balls]' 'qualities=[paper]' episodes=64
 
 Each (env, quality, policy) runs ``episodes`` deterministic episodes with recipes/evaluate.py's

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from fsc_torchrl.envs import ENVS, make_task
+from fsc_torchrl.envs import ENVS, env_config, make_task
 from fsc_torchrl.envs.ball_tasks import (QUALITIES, ObservationBlock, ObservationLayout, check_n_bad,
                                          draw_bad_balls)
 from fsc_torchrl.envs.heuristics import HEURISTICS, make_heuristic
@@ -30,8 +30,11 @@ def test_layout_width_and_vector_come_from_the_same_blocks():
         layout.slice("c")
 
 
-@pytest.mark.parametrize("name", ENVS)
-def test_every_env_task_names_its_qualities_heuristic_and_observation(name):
+BALL_TASK_ENVS = [name for name in ENVS if env_config(name)["task"] in ("scoop", "squeeze")]
+
+
+@pytest.mark.parametrize("name", BALL_TASK_ENVS)
+def test_every_ball_task_names_its_qualities_heuristic_and_observation(name):
     task = make_task(name)
     assert dict(type(task).QUALITIES) == QUALITIES
     assert task.heuristic_name in HEURISTICS
@@ -53,7 +56,7 @@ def test_make_heuristic_lists_the_heuristics_for_a_task_without_one():
     class Unscripted:  # a FluidTask's default
         heuristic_name = None
 
-    with pytest.raises(ValueError, match=r"no heuristic for task Unscripted \(heuristic_name=None\); have: \['scoop'"):
+    with pytest.raises(ValueError, match=r"no heuristic for task Unscripted \(heuristic_name=None\); have: \['balance', 'scoop'"):
         make_heuristic(SimpleNamespace(task=Unscripted()))
 
 

@@ -296,6 +296,16 @@ def test_ppo_benchmark_rows_are_what_the_collector_and_gae_write():
     assert len(torch.unique(first_epoch, dim=0)) == 192  # without replacement within a pass
 
 
+def _benchmark_recipe():
+    """recipes/benchmark.py as a module (its update mode is a plain function of argv)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("benchmark_recipe", REPO / "recipes" / "benchmark.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.mark.parametrize("args, message", [
     (["update=dqn", "experiment=cpu/scoop_balls"], "unknown update='dqn'"),
     (["update=td3", "experiment=cpu/nowhere"], "unknown experiment='cpu/nowhere'"),
@@ -303,7 +313,15 @@ def test_ppo_benchmark_rows_are_what_the_collector_and_gae_write():
     (["update=td3", "experiment=cpu/scoop_balls", "updates=2.5"], "updates='2.5'"),
     (["update=td3", "experiment=cpu/scoop_balls", "updatez=3"], "unknown argument 'updatez=3'"),
 ])
-def test_benchmark_update_mode_names_the_bad_value(tmp_path, args, message):
-    proc = _benchmark(tmp_path, *args)
-    assert proc.returncode != 0 and message in proc.stderr
+def test_benchmark_update_mode_names_the_bad_value(tmp_path, monkeypatch, args, message):
+    # in-process (a subprocess per case cost ~15 s of imports); the command line is checked below
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit, match=re.escape(message)):
+        _benchmark_recipe().update_main(args)
+    assert not list(tmp_path.iterdir())
+
+
+def test_benchmark_command_line_routes_update_mode_and_its_errors(tmp_path):
+    proc = _benchmark(tmp_path, "update=td3", "experiment=cpu/scoop_balls", "updatez=3")
+    assert proc.returncode != 0 and "unknown argument 'updatez=3'" in proc.stderr
     assert not list(tmp_path.iterdir())

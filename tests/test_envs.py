@@ -6,22 +6,27 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.envs.utils import RandomPolicy, check_env_specs
 
-from fsc_torchrl.envs import ENVS, FluidSolidEnv, make_env, make_task
+from fsc_torchrl.envs import ENVS, FluidSolidEnv, env_config, make_env, make_task
 from fsc_torchrl.envs.scoop import ScoopConfig, ScoopTask
 from fsc_torchrl.sim.materials import Material
 
 SCOOP = ("scoop_balls", "scoop_target_balls")
 
 
-@pytest.mark.parametrize("name", ENVS)
-@pytest.mark.parametrize("num_envs", [1, 3])
+SMALL_FIELDS = {"scoop": (2, 64, 64), "squeeze": (2, 64, 64), "balance": (3, 40, 24, 16)}  # the small grids
+
+
+# a 3D env compiles its kernels for ~10 s per batch size: the balance envs check one (2, as
+# tests/test_balance.py's env, which then reuses the compiled kernels)
+@pytest.mark.parametrize("name, num_envs", [(name, n) for name in ENVS
+                                            for n in ((2,) if env_config(name)["task"] == "balance" else (1, 3))])
 def test_check_env_specs(name, num_envs):
     """Every registered env (a new task gets this check by being in ENVS)."""
     env = make_env(name, num_envs=num_envs, seed=0)
     check_env_specs(env, seed=0)
     td = env.reset()
     assert td["observation"].shape == (num_envs, env.task.observation_dim)
-    assert td["fluid_velocity"].shape == (num_envs, 2, 64, 64)  # small quality: the 64^2 grid
+    assert td["fluid_velocity"].shape == (num_envs, *SMALL_FIELDS[env_config(name)["task"]])
 
 
 def test_unknown_names_and_options_list_the_valid_ones():

@@ -9,7 +9,16 @@ import fsc_torchrl.envs  # noqa: F401  (registers the ids)
 from fsc_torchrl.envs import ENVS, gym_id
 
 
-@pytest.mark.parametrize("name", ENVS)
+#: one balance env: the others differ only in the body (the wrapper is the same; a 3D compile costs ~15 s)
+CHECKED = [name for name in ENVS if not name.startswith("balance_") or name == "balance_ball"]
+
+
+def test_every_env_is_registered():
+    for name in ENVS:
+        assert gymnasium.spec(gym_id(name)).kwargs == {"name": name}
+
+
+@pytest.mark.parametrize("name", CHECKED)
 def test_gymnasium_env_checker(name):
     env = gymnasium.make(gym_id(name), render_mode="rgb_array", render_width=64)
     check_env(env.unwrapped, skip_render_check=False)
@@ -19,7 +28,9 @@ def test_gymnasium_env_checker(name):
     assert isinstance(reward, float) and not terminated and not truncated
     assert "subgoal_reward" in info and "unstable" in info
     assert set(env.unwrapped.env.task.metric_keys) <= set(info)
-    assert env.render().shape == (64, 64, 3)
+    frame = env.render()
+    size = env.unwrapped.env.layout.domain.size  # the frame has the domain's aspect (3D: a front view)
+    assert frame.shape[1:] == (64, 3) and abs(frame.shape[0] - 64 * size[1] / size[0]) <= 1, frame.shape
 
 
 def test_gym_id_naming():

@@ -26,7 +26,8 @@ from fsc_torchrl.training.policy_eval import evaluate
 from fsc_torchrl.training.trainer import Trainer
 
 ROOT = Path(__file__).resolve().parents[1]
-TRAIN_ENVS = tuple(ENVS) + ("pendulum",)
+# the balance shapes have balance_ball's specs (they differ only in the body)
+TRAIN_ENVS = tuple(n for n in ENVS if n not in ("balance_cube", "balance_cross", "balance_octahedron")) + ("pendulum",)
 # a few hundred frames of Pendulum with small networks: seconds per run
 TINY = [
     "env=pendulum", "experiment=cpu/pendulum", "collector.frames_per_batch=100", "collector.total_frames=600",
@@ -86,8 +87,8 @@ def test_every_env_and_algo_composes_and_builds(env, algo):
     assert any("actor" in k for k in changed), sorted(changed)[:5]
 
 
-@pytest.mark.parametrize("env, features", [(name, "pooled") for name in ENVS] + [("scoop_balls", "none"),
-                                                                             ("pendulum", "none")])
+@pytest.mark.parametrize("env, features", [(name, "pooled") for name in TRAIN_ENVS if name != "pendulum"]
+                         + [("scoop_balls", "none"), ("pendulum", "none")])
 def test_specs_without_a_simulator_are_the_built_envs_specs(env, features):
     """The networks are built from ``specs_from_config`` (no Taichi fields); the env a run then
     builds, with its transforms, must have exactly those specs."""
@@ -529,7 +530,7 @@ def test_baselines_are_merged_and_drawn(tmp_path):
     assert out.stat().st_size > 0
 
 
-def test_shipped_baselines_cover_every_2d_task():
+def test_shipped_baselines_cover_every_task():
     from fsc_torchrl.training.baselines import load_baselines
 
     for name in ENVS:

@@ -233,8 +233,58 @@ class SqueezeHeuristic:
         return td.set("action", torch.as_tensor(self.actions(), device=td.device))
 
 
+class BalanceHeuristic:
+    """Balance: follow under the (lowest) body, nozzle upright, outflux by height.
+
+    A jet hitting a body off its axis pushes it away from the axis, so the spout's target is the
+    body's horizontal position offset by ``lead`` (s) times its horizontal velocity and by
+    ``k_position`` times its distance from its target (away from the target), the offset
+    clipped to ``max_offset`` (m) so the jet still hits the body: the jet then pushes the body
+    back towards its target. The spout tracks it with PD accelerations (``kp`` 1/s^2, ``kd`` 1/s) and
+    holds the nozzle straight up (``kp_angle``, ``kd_angle``). The outflux is ``hover`` plus
+    ``k_height`` (1/m) times the height below the target minus ``k_speed`` (s/m) times the
+    body's vertical velocity, clipped to [0, 1]: more jet when the body is low or falling; it
+    fades linearly to 0 as the spout is ``aim_distance`` (m) or more from its target, so a jet
+    arriving from the side does not fling the body away.
+    Accelerations are divided by the task's scales and clipped to [-1, 1]. The gains were tuned
+    on balance_ball at quality small (8 envs x 1000 steps: 7 kept the ball up to the time limit).
+    """
+
+    def __init__(self, env: FluidSolidEnv, lead: float = 0.15, k_position: float = 0.3, max_offset: float = 0.06,
+                 kp: float = 20000.0, kd: float = 280.0, kp_angle: float = 900.0, kd_angle: float = 60.0,
+                 hover: float = 0.25, k_height: float = 3.0, k_speed: float = 0.15, aim_distance: float = 0.1):
+        self.env, self.task = env, env.task
+        self.lead, self.k_position, self.max_offset, self.kp, self.kd = lead, k_position, max_offset, kp, kd
+        self.kp_angle, self.kd_angle = kp_angle, kd_angle
+        self.hover, self.k_height, self.k_speed, self.aim_distance = hover, k_height, k_speed, aim_distance
+
+    def actions(self) -> np.ndarray:
+        task, solver = self.task, self.env.solver
+        cfg, spout = task.config, task.spout
+        bodies = solver.body_state()
+        p, v = bodies["position"], bodies["velocity"]  # [B, n, 3]
+        idx = np.arange(solver.num_envs)
+        j = task.lower_body(p)
+        pj, vj = p[idx, j], v[idx, j]
+        goal = task.targets[j][:, [0, 2]]
+        offset = self.lead * vj[:, [0, 2]] + self.k_position * (pj[:, [0, 2]] - goal)
+        target = pj[:, [0, 2]] + np.clip(offset, -self.max_offset, self.max_offset)
+        accel = self.kp * (target - spout.center[:, [0, 2]]) - self.kd * spout.rates[:, :2]
+        alpha = self.kp_angle * (0.5 * np.pi - spout.angle) - self.kd_angle * spout.rates[:, 2]
+        outflux = self.hover + self.k_height * (task.targets[j, 1] - pj[:, 1]) - self.k_speed * vj[:, 1]
+        miss = np.linalg.norm(target - spout.center[:, [0, 2]], axis=1)
+        outflux = np.clip(outflux, 0.0, 1.0) * np.clip(1.0 - miss / self.aim_distance, 0.0, 1.0)
+        scales = np.asarray(cfg.accel_scales)
+        action = np.stack([accel[:, 0] / scales[0], accel[:, 1] / scales[1], alpha / scales[2],
+                           2.0 * outflux - 1.0], axis=1)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        return td.set("action", torch.as_tensor(self.actions(), device=td.device))
+
+
 #: heuristic name -> policy class; a task names its own in ``heuristic_name``
-HEURISTICS = {"scoop": ScoopHeuristic, "scoop_target": ScoopTargetHeuristic, "squeeze": SqueezeHeuristic}
+HEURISTICS = {"balance": BalanceHeuristic, "scoop": ScoopHeuristic, "scoop_target": ScoopTargetHeuristic, "squeeze": SqueezeHeuristic}
 
 
 def make_heuristic(env: FluidSolidEnv):

@@ -7,6 +7,7 @@ from typing import Optional
 
 from omegaconf import OmegaConf
 
+from .balance import BalanceConfig, BalanceTask
 from .base import FluidSolidEnv
 from .scoop import ScoopConfig, ScoopTask
 from .squeeze import SqueezeConfig, SqueezeTask
@@ -15,12 +16,14 @@ from .squeeze import SqueezeConfig, SqueezeTask
 #: Each task class names its env qualities (``QUALITIES``) and its scripted baseline
 #: (``heuristic_name``, a key of :data:`fsc_torchrl.envs.heuristics.HEURISTICS`).
 TASK_FAMILIES = {
+    "balance": (BalanceConfig, BalanceTask),
     "scoop": (ScoopConfig, ScoopTask),
     "squeeze": (SqueezeConfig, SqueezeTask),
 }
 
 #: every registered env name (each has conf/env/<name>.yaml)
-ENVS = ("scoop_balls", "scoop_target_balls", "squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls")
+ENVS = ("scoop_balls", "scoop_target_balls", "squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls",
+        "balance_ball", "balance_double_ball", "balance_cube", "balance_cross", "balance_octahedron")
 
 
 def conf_dir() -> Path:

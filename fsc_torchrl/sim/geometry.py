@@ -25,6 +25,9 @@ class Ball:
     def contains(self, q: np.ndarray) -> np.ndarray:
         return np.sum(q * q, axis=1) <= self.radius**2
 
+    def volume(self, dim: int) -> float:
+        return math.pi * self.radius**2 if dim == 2 else 4.0 / 3.0 * math.pi * self.radius**3
+
 
 @dataclass(frozen=True)
 class Box:
@@ -40,6 +43,9 @@ class Box:
 
     def contains(self, q: np.ndarray) -> np.ndarray:
         return np.all(np.abs(q) <= self.half_extent(q.shape[1]), axis=1)
+
+    def volume(self, dim: int) -> float:
+        return float(np.prod(2.0 * self.half_extent(dim)))
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,11 @@ class Cross:
             inside |= (a[:, axis] <= self.arm) & np.all(a[:, others] <= 0.5 * self.width, axis=1)
         return inside
 
+    def volume(self, dim: int) -> float:
+        # dim bars of length 2 arm overlapping in the central width^dim cube
+        w = self.width
+        return dim * 2.0 * self.arm * w ** (dim - 1) - (dim - 1) * w**dim
+
 
 @dataclass(frozen=True)
 class Octahedron:
@@ -73,6 +84,9 @@ class Octahedron:
 
     def contains(self, q: np.ndarray) -> np.ndarray:
         return np.sum(np.abs(q), axis=1) <= self.radius
+
+    def volume(self, dim: int) -> float:
+        return 2.0 * self.radius**2 if dim == 2 else 4.0 / 3.0 * self.radius**3
 
 
 SHAPES = {"ball": Ball, "box": Box, "cross": Cross, "octahedron": Octahedron}

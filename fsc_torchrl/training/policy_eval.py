@@ -162,6 +162,8 @@ def results_dict(cfg: DictConfig, setup: EvalSetup, result: EvalResult) -> dict:
         "quality": None if is_gym_env(env_cfg) else (cfg.env.get("quality") or env_cfg.quality),
         "training_quality": None if is_gym_env(env_cfg) else env_cfg.quality,
         "features": run_cfg.features.kind,
+        # what the evaluation changed of the run's env (e.g. shape: Table 3's transfer)
+        "env_overrides": {k: v for k, v in OmegaConf.to_container(cfg.env, resolve=True).items() if v is not None},
         "paper_metrics": paper_metrics(run_cfg.env_name, result),
         "return": _stat(result.returns), "episode_length": _stat(result.lengths),
         "metrics": {k: _stat(v) for k, v in result.metrics.items()},
@@ -182,7 +184,8 @@ def results_markdown(results: dict) -> str:
         bias = results["estimation_bias"]
         stats["Q bias"] = {"mean": bias["mean"], "std": bias["std"]}
     quality = f", quality {results['quality']}" if results.get("quality") else ""
-    lines = [f"# {results['env']}: {results['label']}{quality}", "",
+    changed = "".join(f", {k} {v}" for k, v in results.get("env_overrides", {}).items() if k != "quality")
+    lines = [f"# {results['env']}: {results['label']}{quality}{changed}", "",
              f"{results['episodes']} episodes without exploration noise; mean ± std over episodes. Columns: "
              + ", ".join(c for c, _ in columns_for(results["env"]))
              + ("; Q bias = Q(s,a) - discounted Monte-Carlo return (paper Fig. 6)." if "estimation_bias" in results else "."),

@@ -10,6 +10,8 @@ scoop_target_balls     Suc. Rate % (success), Reward, #Good (good_in_spoon), #Ba
 squeeze_double_walls   #Balls (balls_in_net), Reward
 squeeze_single_wall    #Balls (balls_in_net), Reward
 squeeze_target_balls   #Good (good_in_net), #Bad (bad_in_net), G/B, Reward, #Steps (good_in_net reached)
+balance_* (5 tasks)    Keep Time (keep_time: steps until a body hit a bound, or the time limit),
+                       Height Err. m (height_error), Spout Dist. m (spout_distance), Reward
 =====================  =============================================================
 
 ``G/B`` is the ratio of the mean #good to the mean #bad (``inf`` with no bad ball).
@@ -43,6 +45,10 @@ PAPER_COLUMNS: Dict[str, List[Tuple[str, object]]] = {
     "squeeze_target_balls": [("#Good", "good_in_net"), ("#Bad", "bad_in_net"), ("G/B", (RATIO, "good_in_net", "bad_in_net")),
                              ("Reward", RETURN), ("#Steps", (REACHED, "good_in_net"))],
 }
+PAPER_COLUMNS.update({  # Table 3's keep times, and the balance metrics of each episode (means over its steps)
+    name: [("Keep Time", "keep_time"), ("Height Err. m", "height_error"), ("Spout Dist. m", "spout_distance"),
+           ("Reward", RETURN)]
+    for name in ("balance_ball", "balance_double_ball", "balance_cube", "balance_cross", "balance_octahedron")})
 DEFAULT_COLUMNS = [("Reward", RETURN), ("Length", LENGTH)]
 
 

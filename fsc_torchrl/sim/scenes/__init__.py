@@ -26,9 +26,9 @@ exactly their nominal mass whatever the lattice rounding. (The authors' code gav
 
 import numpy as np
 
-from .balance import BalanceScene
+from .balance import BODY_SHAPES, BalanceScene, equal_volume_shape
 from .scoop import ScoopScene
-from .spec import ball_points, box_counts
+from .spec import ball_points, body_points, box_counts
 from .spoon import SpoonGeometry, spoon_points
 from .squeeze import SqueezeScene
 
@@ -52,5 +52,5 @@ def make_scene(name: str, seed: int = 0, schedule: str = "auto") -> tuple:
     return get_scene(name).make(np.random.default_rng(seed), schedule=schedule)
 
 
-__all__ = ["BalanceScene", "SCENES", "ScoopScene", "SpoonGeometry", "SqueezeScene", "ball_points", "box_counts",
-           "get_scene", "make_scene", "spoon_points"]
+__all__ = ["BODY_SHAPES", "BalanceScene", "SCENES", "ScoopScene", "SpoonGeometry", "SqueezeScene", "ball_points",
+           "body_points", "box_counts", "equal_volume_shape", "get_scene", "make_scene", "spoon_points"]

@@ -1,7 +1,6 @@
 """What every scene spec shares: point helpers, time stepping and materials scaled by ``quality``,
 and the authors' unit-square 2D world (see the package docstring)."""
 
-import math
 from dataclasses import dataclass, replace
 from typing import Optional
 
@@ -23,20 +22,25 @@ def box_counts(extent, n_particles: int) -> tuple:
     return tuple(int(c) for c in counts)
 
 
-def ball_points(radius: float, center, n_particles: int, dim: int) -> tuple:
-    """A regular lattice filling a disc/ball of ``radius`` (m) at ``center`` with the particle
-    count closest to ``n_particles``; returns ``(points, spacing)`` with the volume-consistent
-    spacing ``(ball volume / count) ** (1 / dim)``. The lattice is symmetric about the centre,
-    so the centre of mass is the geometric centre."""
-    vol = math.pi * radius**2 if dim == 2 else 4.0 / 3.0 * math.pi * radius**3
+def body_points(shape, center, n_particles: int, dim: int) -> tuple:
+    """A regular lattice filling ``shape`` (:mod:`fsc_torchrl.sim.geometry`) at ``center`` with the
+    particle count closest to ``n_particles``; returns ``(points, spacing)`` with the
+    volume-consistent spacing ``(shape volume / count) ** (1 / dim)``. The lattice is symmetric
+    about the centre, so for the symmetric shapes the centre of mass is the geometric centre."""
+    vol = shape.volume(dim)
     s0 = (vol / n_particles) ** (1.0 / dim)
     best = None
     for s in s0 * np.linspace(0.85, 1.15, 61):
-        n = len(sample_shape(Ball(radius), np.zeros(dim), float(s), dim))
+        n = len(sample_shape(shape, np.zeros(dim), float(s), dim))
         if best is None or abs(n - n_particles) < abs(best[1] - n_particles):
             best = (float(s), n)
-    pts = sample_shape(Ball(radius), center, best[0], dim)
+    pts = sample_shape(shape, center, best[0], dim)
     return pts, (vol / len(pts)) ** (1.0 / dim)
+
+
+def ball_points(radius: float, center, n_particles: int, dim: int) -> tuple:
+    """:func:`body_points` of a disc/ball of ``radius`` (m)."""
+    return body_points(Ball(radius), center, n_particles, dim)
 
 
 # ---------------------------------------------------------------------------------------------
