@@ -1,8 +1,13 @@
 """Shared test setup: one Taichi runtime per test process, compiled for short build times."""
 
+import os
+
 from fsc_torchrl.sim import init_taichi
 
 
 def pytest_configure(config):
-    # Tests build many small scenes: trade some kernel speed for much shorter compiles.
-    init_taichi("cpu", fast_compile=True)
+    # Tests build many small scenes: trade some kernel speed for much shorter compiles. Under
+    # pytest-xdist (`-n 2`, the README's test command) each worker is one of the two processes
+    # sharing the cores: one Taichi thread each.
+    threads = 1 if os.environ.get("PYTEST_XDIST_WORKER") else None
+    init_taichi("cpu", threads=threads, fast_compile=True)

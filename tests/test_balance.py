@@ -228,3 +228,16 @@ def test_evaluate_runs_a_ball_policy_on_another_shape():
     cfg.env.shape = "torus"
     with pytest.raises(ValueError, match="unknown shape 'torus'"):
         build_setup(cfg)
+
+
+@pytest.mark.parametrize("name", BALANCE)
+def test_every_balance_task_names_its_qualities_heuristic_and_observation(name):
+    from fsc_torchrl.envs.balance import QUALITIES
+    from fsc_torchrl.envs.heuristics import HEURISTICS
+
+    task = make_task(name)
+    n = 2 if name == "balance_double_ball" else 1
+    assert task.n_bodies == n and task.scene.body_shape == ("ball" if "ball" in name else name.split("_")[1])
+    assert dict(type(task).QUALITIES) == QUALITIES and task.heuristic_name in HEURISTICS and task.defines_subgoal
+    assert task.observation_layout.names == ("body_positions", "body_velocities", "targets", "spout")
+    assert task.observation_dim == 9 * n + 8 and task.action_dim == 4

@@ -225,9 +225,35 @@ def test_benchmark_result_lays_out_the_required_keys_then_the_extras():
     (["env=scoop_balls", "quality=huge"], "unknown quality 'huge'"),
     (["env=scoop_balls", "schedule=particle_parallel"], "schedule='particle_parallel'"),
 ])
-def test_benchmark_recipe_names_the_bad_option_before_simulating(tmp_path, args, message):
-    proc = _benchmark(tmp_path, *args, "out=bench.json")
-    assert proc.returncode != 0 and message in proc.stderr, proc.stderr[-3000:]
+def test_benchmark_recipe_names_the_bad_option_before_simulating(tmp_path, monkeypatch, args, message):
+    # in-process through Hydra's compose (a subprocess per case cost ~15 s of imports); Taichi
+    # must not be started before the error: init_taichi raises here if it is
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+
+    import fsc_torchrl.envs.benchmark as env_benchmark
+    import fsc_torchrl.sim.benchmark as scene_benchmark
+
+    def no_taichi(*_, **__):
+        raise AssertionError("Taichi was initialised before the bad option was reported")
+
+    monkeypatch.setattr(scene_benchmark, "init_taichi", no_taichi)
+    monkeypatch.setattr(env_benchmark, "init_taichi", no_taichi)
+    monkeypatch.chdir(tmp_path)
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+        cfg = compose("benchmark", overrides=[*args, "out=bench.json"], return_hydra_config=True)
+        HydraConfig.instance().set_config(cfg)
+        try:
+            with pytest.raises(ValueError, match=re.escape(message)):
+                _benchmark_recipe().run(cfg)
+        finally:
+            HydraConfig.instance().cfg = None  # no Hydra run state left for other tests
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]
+
+
+def test_benchmark_command_line_reports_a_bad_option_without_starting_taichi(tmp_path):
+    proc = _benchmark(tmp_path, "scene=small2d", "num_envs=0", "out=bench.json")
+    assert proc.returncode != 0 and "num_envs=0" in proc.stderr, proc.stderr[-3000:]
     assert "Starting on arch" not in proc.stdout + proc.stderr  # Taichi was never initialised
     assert not [p for p in tmp_path.rglob("*") if p.is_file()]
 

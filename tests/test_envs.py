@@ -16,10 +16,11 @@ SCOOP = ("scoop_balls", "scoop_target_balls")
 SMALL_FIELDS = {"scoop": (2, 64, 64), "squeeze": (2, 64, 64), "balance": (3, 40, 24, 16)}  # the small grids
 
 
-# a 3D env compiles its kernels for ~10 s per batch size: the balance envs check one (2, as
-# tests/test_balance.py's env, which then reuses the compiled kernels)
-@pytest.mark.parametrize("name, num_envs", [(name, n) for name in ENVS
-                                            for n in ((2,) if env_config(name)["task"] == "balance" else (1, 3))])
+# one batch size per env (an env compiles its kernels for ~10 s per batch size; the gymnasium
+# test runs batch 1): 3 for the 2D envs, 2 for the balance envs (tests/test_balance.py's env,
+# which then reuses the compiled kernels)
+@pytest.mark.parametrize("name, num_envs", [(name, 2 if env_config(name)["task"] == "balance" else 3)
+                                            for name in ENVS])
 def test_check_env_specs(name, num_envs):
     """Every registered env (a new task gets this check by being in ENVS)."""
     env = make_env(name, num_envs=num_envs, seed=0)

@@ -9,8 +9,9 @@ import fsc_torchrl.envs  # noqa: F401  (registers the ids)
 from fsc_torchrl.envs import ENVS, gym_id
 
 
-#: one balance env: the others differ only in the body (the wrapper is the same; a 3D compile costs ~15 s)
-CHECKED = [name for name in ENVS if not name.startswith("balance_") or name == "balance_ball"]
+#: the wrapper is the same for every env (tests/test_envs.py checks each env's specs): one env per
+#: task family, each built at batch 1 (an env's compile costs 10-15 s)
+CHECKED = ["scoop_balls", "squeeze_target_balls", "balance_ball"]
 
 
 def test_every_env_is_registered():

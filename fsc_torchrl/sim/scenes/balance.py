@@ -70,6 +70,11 @@ class BalanceScene(SceneSpec):
     #: 0.47) lies partly outside our walls (inner faces at 0.06 / 1.54 in x, 0.90 in y), where
     #: fluid would never leave and would film the walls; this box is one cell inside them.
     fluid_region: tuple = ((0.08, 0.07, 0.17), (1.52, 0.88, 0.47))
+    # At quality 0.5 (dx 0.04, the balance tasks' "small") the walls' inner faces lie at 0.12 m:
+    # the spout then emits inside the floor's boundary layer (which only removes velocity into
+    # the floor; the jet leaves it upward) and fluid falling back is recycled through the slab's
+    # z faces instead of the floor plane (measured: ~300 of the 2 500 pool particles in flight
+    # under the heuristic, 3 600 emitted in 600 steps, none pooling on the floor).
     body_shape: str = "ball"  #: one of BODY_SHAPES
     ball_radius: float = 0.05  #: m; the other shapes have this ball's volume
     cross_width: float = 0.04  #: m, side of the cross's square bars
