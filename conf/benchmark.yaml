@@ -20,6 +20,8 @@ arch: cpu             # cpu | cuda | gpu | auto
 threads: null         # CPU worker threads; null: all cores available to the process
 schedule: auto        # auto | env_parallel | particle_parallel
 seed: 0               # initial states and spoon actions
+policy: random        # env benchmark: random | heuristic (the task's scripted controller; on balance
+                      # it keeps the body up, so the spout's fluid stays in flight)
 quality: null         # scene: resolution factor (null: the scene's own); env: paper | small (null: the env config's)
 fast_compile: false   # Taichi without advanced optimisations (faster compile, slower kernels; tests)
 

@@ -14,7 +14,7 @@ Prints one JSON object (and writes it to ``out`` if given)::
 whose module docstring defines every key); ``env=<name>`` (one of :data:`fsc_torchrl.envs.ENVS`)
 times the TorchRL env as a collector steps it, with the same keys plus the env's
 (:func:`fsc_torchrl.envs.benchmark.benchmark_env`); ``quality`` is then the env's
-``paper``/``small`` preset. See conf/benchmark.yaml for the options.
+``paper``/``small`` preset and ``policy`` (``random``, ``heuristic``) what acts. See conf/benchmark.yaml for the options.
 
 ``update=<algo> experiment=<preset>`` (a conf/experiment/ preset, e.g. ``cpu/scoop_balls``) times
 one ``Algorithm.update`` against the same math in plain PyTorch, no simulator
@@ -45,7 +45,10 @@ def run(cfg: DictConfig) -> dict:
         if cfg.schedule != "auto":
             raise ValueError(f"schedule={cfg.schedule!r} is for scenes; an env uses its task's schedule")
         options = {k: v for k, v in OmegaConf.to_container(cfg.env, resolve=True).items() if k != "task"}
-        return benchmark_env(HydraConfig.get().runtime.choices["env"], options=options, **common)
+        return benchmark_env(HydraConfig.get().runtime.choices["env"], options=options, policy=cfg.policy, **common)
+    if cfg.policy != "random":
+        raise ValueError(f"policy={cfg.policy!r} is for envs (env=<name>); a scene steps with the commands "
+                         f"of its spec")
     from fsc_torchrl.sim.benchmark import benchmark_scene
 
     return benchmark_scene(cfg.scene, max_warmup_steps=cfg.max_warmup_steps, schedule=cfg.schedule, **common)

@@ -27,7 +27,8 @@ TIMING_KEYS = ["ms_per_step", "env_steps_per_s", "ms_per_step_median", "ms_per_s
 SCENE_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "dt", "quality", "unstable_envs", "fast_compile",
                                                "active_particles_per_env"}
 ENV_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "dt", "quality", "unstable_envs", "fast_compile", "env",
-                                             "observation_dim", "fluid_velocity_shape", "episodes_ended"}
+                                             "observation_dim", "fluid_velocity_shape", "episodes_ended", "policy",
+                                             "active_particles_per_env"}
 
 
 def _counts(layout, state):
@@ -224,6 +225,8 @@ def test_benchmark_result_lays_out_the_required_keys_then_the_extras():
     (["scene=small2d", "quality=small"], "quality='small'"),
     (["env=scoop_balls", "quality=huge"], "unknown quality 'huge'"),
     (["env=scoop_balls", "schedule=particle_parallel"], "schedule='particle_parallel'"),
+    (["env=balance_ball", "policy=greedy"], "unknown policy='greedy'"),
+    (["scene=paper3d", "policy=heuristic"], "policy='heuristic' is for envs"),
 ])
 def test_benchmark_recipe_names_the_bad_option_before_simulating(tmp_path, monkeypatch, args, message):
     # in-process through Hydra's compose (a subprocess per case cost ~15 s of imports); Taichi
@@ -351,3 +354,13 @@ def test_benchmark_command_line_routes_update_mode_and_its_errors(tmp_path):
     proc = _benchmark(tmp_path, "update=td3", "experiment=cpu/scoop_balls", "updatez=3")
     assert proc.returncode != 0 and "unknown argument 'updatez=3'" in proc.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_env_benchmark_with_the_heuristic_keeps_the_balance_pool_in_flight():
+    from fsc_torchrl.envs.benchmark import benchmark_env
+
+    result = benchmark_env("balance_ball", num_envs=2, steps=3, warmup_steps=30, policy="heuristic", seed=3,
+                           fast_compile=True)
+    assert result["policy"] == "heuristic" and result["episodes_ended"] == 0  # the ball stays up
+    assert result["pool_per_env"] == 2500 and all(0 < n <= 2500 for n in result["active_fluid_per_env"])
+    assert result["observation_dim"] == 17 and result["fluid_velocity_shape"] == [3, 40, 24, 16]
