@@ -247,7 +247,8 @@ class BalanceHeuristic:
     fades linearly to 0 as the spout is ``aim_distance`` (m) or more from its target, so a jet
     arriving from the side does not fling the body away.
     Accelerations are divided by the task's scales and clipped to [-1, 1]. The gains were tuned
-    on balance_ball at quality small (8 envs x 1000 steps: 7 kept the ball up to the time limit).
+    on balance_ball at quality small (8 envs x 1000 steps); measured with them, 32 of 32 episodes
+    keep each single body up to the 1000-step limit (docs/results/balance/README.md).
     """
 
     def __init__(self, env: FluidSolidEnv, lead: float = 0.15, k_position: float = 0.3, max_offset: float = 0.06,

@@ -96,10 +96,6 @@ class BalanceScene(SceneSpec):
         return self._count(self.base_pool)
 
     @property
-    def n_ball(self) -> int:
-        return self._count(self.base_ball_particles)
-
-    @property
     def shape(self):
         """The geometry of every body (:func:`equal_volume_shape`)."""
         return equal_volume_shape(self.body_shape, self.ball_radius, self.cross_width)

@@ -64,6 +64,11 @@ class SceneSpec:
         return int(round(base * self.quality**self.dim))
 
     @property
+    def n_ball(self) -> int:
+        """Particles per ball/body (every spec sets ``base_ball_particles``, its count at quality 1)."""
+        return self._count(self.base_ball_particles)
+
+    @property
     def dt(self) -> float:
         return self.base_dt / self.quality
 
@@ -116,12 +121,8 @@ class UnitSquareWorld(SceneSpec):
     def dx(self) -> float:
         return self.size / self.res
 
-    # each 2D scene sets base_fluid_particles and base_ball_particles (counts at quality 1)
+    # each 2D scene sets base_fluid_particles (a count at quality 1)
     @property
     def n_fluid(self) -> int:
         return self._count(self.base_fluid_particles)
-
-    @property
-    def n_ball(self) -> int:
-        return self._count(self.base_ball_particles)
 
