@@ -104,6 +104,48 @@ def test_particle_parallel_schedule_agrees_with_env_parallel(coupling):
     np.testing.assert_allclose(results[0][2], results[1][2], atol=1e-6)
 
 
+def flying_blob(x0, velocity):
+    """A small block of fluid and a light ball thrown across the 32^2 grid, far from the walls."""
+    sb = SceneBuilder(DOMAIN, FLUID, rng=np.random.default_rng(3))
+    sb.add_fluid_box((x0, 0.45), (x0 + 0.1, 0.55), velocity=velocity)
+    sb.add_body(geometry.sample_shape(geometry.Ball(0.04), (x0 + 0.05, 0.65), 1 / 64, 2), density=0.5,
+                velocity=velocity)
+    return sb.build(capacity=600)
+
+
+@pytest.mark.parametrize("coupling", ["shared", "two_phase"])
+def test_env_parallel_grid_box_is_exact(coupling):
+    """env_parallel clears and updates only the box of nodes the last P2G touched: a blob flying
+    across the grid (and an env reset to a blob elsewhere) moves as under the full-grid
+    schedule, the box is smaller than the grid, holds every particle's stencil, and every node
+    outside it is zero."""
+    layout, left = flying_blob(0.2, (3.0, 1.0))
+    _, right = flying_blob(0.65, (-3.0, 1.0))
+    results = []
+    for schedule in ("env_parallel", "particle_parallel"):
+        config = SolverConfig(dt=5e-4, substeps=10, gravity=(0.0, -20.0), schedule=schedule, rigid_coupling=coupling)
+        s = MPMSolver(layout, config, num_envs=2)
+        s.reset([left, left])
+        run(s, 5)
+        s.reset([right], env_ids=[1])  # the box jumps to the other side
+        run(s, 5)
+        results.append(s)
+    box, full = results
+    np.testing.assert_allclose(box.particles(None)["x"], full.particles(None)["x"], atol=1e-4)
+    np.testing.assert_allclose(box.body_state()["position"], full.body_state()["position"], atol=1e-4)
+    lo, end = box.box_lo.to_numpy(), box.box_end.to_numpy()
+    gm, gv = box.gm.to_numpy(), box.gv.to_numpy()
+    for b in range(2):
+        assert np.prod(end[b] - lo[b]) < 0.25 * np.prod(layout.domain.res)
+        p = box.particles(b)
+        base = (p["x"][p["active"].astype(bool)] / layout.domain.dx - 0.5).astype(int)
+        assert (base >= lo[b]).all() and (base + 3 <= end[b]).all()
+        outside = np.ones(layout.domain.res, dtype=bool)
+        outside[lo[b][0]:end[b][0], lo[b][1]:end[b][1]] = False
+        assert not gm[b][outside].any() and not gv[b][outside].any()
+    assert lo[1][0] > lo[0][0] + 5  # env 1 was reset to the blob on the right
+
+
 # --- rigid bodies --------------------------------------------------------------------------
 
 def _momenta(x, v, m, dim):

@@ -137,6 +137,13 @@ class MPMSolver:
         coupling = config.rigid_coupling if layout.n_body_particles > 0 else "shared"  # no bodies: nothing to split
         self.coupling = COUPLINGS[coupling](self.gv, self.gm, self.p, self.boundary, self.dx, self.affine_scale)
         self.unstable_flag = ti.field(ti.i32, shape=self.num_envs)
+        # env_parallel: per env the box [box_lo, box_end) of nodes the last P2G touched; every
+        # node outside it holds zeros. The clear and the grid update visit only the box (exact:
+        # a node without mass is updated to zeros), so a jet in a large, mostly empty 3D domain
+        # does not pay for the whole grid each substep. Starts as the whole grid.
+        self.box_lo = ti.Vector.field(d, ti.i32, shape=self.num_envs)
+        self.box_end = ti.Vector.field(d, ti.i32, shape=self.num_envs)
+        self.box_end.from_numpy(np.tile(np.asarray(self.res, dtype=np.int32), (self.num_envs, 1)))
 
         fl = layout.fluid
         self.bulk_modulus, self.viscosity, self.tension = fl.bulk_modulus, fl.viscosity, fl.tension
@@ -193,6 +200,7 @@ class MPMSolver:
         base, fx, w = interior_quadratic_stencil(x * self.inv_dx)
         stress = self._stress_impulse(b, p, mat, c)
         self.coupling.scatter(b, p, mat, v, m, c, base, fx, w, stress, atomic)
+        return base
 
     @ti.func
     def _clear_node(self, b, node):
@@ -278,19 +286,59 @@ class MPMSolver:
         self.drivers.update(b)
         self.drivers.place_all(b)
         self.spouts.emit(b, s)
-        for node in ti.grouped(ti.ndrange(*self.res)):
-            self._clear_node(b, node)
+        old_lo, old_end = self.box_lo[b], self.box_end[b]
+        self._visit_box(b, old_lo, old_end, True)
+        lo = ti.Vector(self.res, ti.i32)
+        end = ti.Vector.zero(ti.i32, self.dim)
         for p in range(self.capacity):
             if self.p.active[b, p]:
-                self._p2g(b, p, False)
-        for node in ti.grouped(ti.ndrange(*self.res)):
-            self._grid_node(b, node)
+                base = self._p2g(b, p, False)
+                lo = ti.min(lo, base)
+                end = ti.max(end, base + 3)  # the 3-node stencil
+        if end[0] == 0:  # no active particle: an empty box
+            lo = end
+        # nodes of the old box outside the new one lost their mass: the update zeroes them
+        up_lo, up_end = self._box_union(old_lo, old_end, lo, end)
+        self._visit_box(b, up_lo, up_end, False)
+        self.box_lo[b], self.box_end[b] = lo, end
         for p in range(self.n_body_particles):
             self._g2p(b, p, False)
         for p in range(self.free_start, self.capacity):
             if self.p.active[b, p]:
                 self._g2p(b, p, False)
         self.bodies.project_all(b)
+
+    @ti.func
+    def _visit_box(self, b, lo, end, clear: ti.template()):
+        """Clear (``clear=True``) or update every node of the box ``[lo, end)``, in nested loops:
+        one flat loop over a runtime-sized box would divide per node to find its index."""
+        if ti.static(self.dim == 2):
+            for i in range(lo[0], end[0]):
+                for j in range(lo[1], end[1]):
+                    self._visit_node(b, ti.Vector([i, j]), clear)
+        else:
+            for i in range(lo[0], end[0]):
+                for j in range(lo[1], end[1]):
+                    for k in range(lo[2], end[2]):
+                        self._visit_node(b, ti.Vector([i, j, k]), clear)
+
+    @ti.func
+    def _visit_node(self, b, node, clear: ti.template()):
+        if ti.static(clear):
+            self._clear_node(b, node)
+        else:
+            self._grid_node(b, node)
+
+    @ti.func
+    def _box_union(self, lo_a, end_a, lo_b, end_b):
+        """The bounding box of two node boxes ``[lo, end)``; an empty box (``end == lo``) adds nothing."""
+        lo, end = lo_a, end_a
+        if (end_b - lo_b).min() > 0:
+            if (end_a - lo_a).min() > 0:
+                lo, end = ti.min(lo_a, lo_b), ti.max(end_a, end_b)
+            else:
+                lo, end = lo_b, end_b
+        return lo, end
 
     @ti.kernel
     def _advance_env_parallel(self):

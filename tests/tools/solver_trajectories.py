@@ -4,7 +4,7 @@ A refactor of ``fsc_torchrl/sim`` must leave the physics unchanged to the last b
 the source when it compiles kernels, so save from a frozen copy of the package before editing:
 
     cp -r fsc_torchrl /tmp/fsc_before/ && cd /tmp
-    PYTHONPATH=/tmp/fsc_before python <checkout>/tests/tools/solver_trajectories.py save /tmp/solver_before
+    python <checkout>/tests/tools/solver_trajectories.py --package /tmp/fsc_before save /tmp/solver_before
     # ... edit the solver ...
     python <checkout>/tests/tools/solver_trajectories.py compare /tmp/solver_before
 
@@ -16,7 +16,16 @@ Not a pytest test: floating-point results are only reproducible on one machine a
 import os
 import sys
 
+if len(sys.argv) > 2 and sys.argv[1] == "--package":
+    # import fsc_torchrl from the frozen copy: an editable install's import hook comes before
+    # sys.path (so PYTHONPATH alone would silently run the edited checkout)
+    sys.meta_path = [f for f in sys.meta_path if "__editable__" not in getattr(f, "__module__", "")]
+    sys.path.insert(0, sys.argv[2])
+    del sys.argv[1:3]
+
 import numpy as np
+import fsc_torchrl
+print("fsc_torchrl from", os.path.dirname(fsc_torchrl.__file__))
 from fsc_torchrl.sim.runtime import init_taichi
 init_taichi(arch="cpu", threads=1)
 from fsc_torchrl.sim import MPMSolver, ElasticMaterial
