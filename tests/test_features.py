@@ -212,8 +212,17 @@ def test_load_encoder_names_and_missing_checkpoints(tmp_path, monkeypatch):
         assert torch.equal(load_encoder(name, quality="paper").encode(x), ae.encode(x))
 
 
-@pytest.mark.parametrize("quality", ["small", "paper"])
-@pytest.mark.parametrize("family, env_name", [("scoop", "scoop_balls"), ("squeeze", "squeeze_double_walls")])
+SHIPPED_ENCODERS = [("scoop", "scoop_balls", "small"), ("scoop", "scoop_balls", "paper"),
+                    ("squeeze", "squeeze_double_walls", "small"), ("squeeze", "squeeze_double_walls", "paper"),
+                    ("balance", "balance_ball", "small")]  # 3D: [3, 40, 24, 16]
+
+
+def test_shipped_encoder_list_is_the_package_folder():
+    shipped = sorted(p.name for p in pretrained.PACKAGE_DIR.glob(f"*{pretrained.CHECKPOINT_SUFFIX}"))
+    assert shipped == sorted(pretrained.checkpoint_name(f, q) for f, _, q in SHIPPED_ENCODERS)
+
+
+@pytest.mark.parametrize("family, env_name, quality", SHIPPED_ENCODERS)
 def test_shipped_encoders(family, env_name, quality):
     ae = load_encoder(family, quality=quality)
     shape, mask = env_field_geometry(env_name, quality)
@@ -221,6 +230,7 @@ def test_shipped_encoders(family, env_name, quality):
     meta = ae.metadata
     assert meta["family"] == family and meta["quality"] == quality
     assert meta["val_rel_error"] < meta["mean_field_rel_error"]  # better than predicting the mean flow
+    assert ae.encode(torch.zeros(2, *shape)).shape == (2, ae.latent_dim)
     assert not any(p.requires_grad for p in FluidFeatures(ae).encoder.parameters())
 
 

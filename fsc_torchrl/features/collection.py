@@ -103,7 +103,8 @@ def collect_fields(env, store: FieldStore, settings: CollectionSettings, progres
             action = np.where((kinds == POLICIES.index("heuristic"))[:, None], scripted, random_action)
             td.set("action", torch.as_tensor(np.clip(action, -1.0, 1.0), dtype=torch.float32, device=env.device))
             td = env.step(td)["next"]
-            alive &= ~td["terminated"].reshape(n_envs).cpu().numpy()  # only a blow-up terminates these tasks
+            # a terminated episode (a 2D task's blow-up, a balance body out of bounds) records no more frames
+            alive &= ~td["terminated"].reshape(n_envs).cpu().numpy()
             if (t + 1) % settings.frame_every == 0:
                 record(td)
             bar.update(1)
@@ -111,7 +112,7 @@ def collect_fields(env, store: FieldStore, settings: CollectionSettings, progres
                   for s in SPLITS}
         store.write_round(r, frames, info={
             "episodes": episodes.tolist(), "policies": [POLICIES[k] for k in kinds], "splits": split.tolist(),
-            "unstable_envs": int((~alive).sum()), "seconds": round(time.perf_counter() - t_round, 2)})
+            "terminated_envs": int((~alive).sum()), "seconds": round(time.perf_counter() - t_round, 2)})
     bar.close()
     return {"rounds": store.rounds_done, "frames": {s: store.frames(s) for s in SPLITS},
             "seconds": round(time.perf_counter() - t0, 1), "frames_nonzero_outside_mask": outside_mask}

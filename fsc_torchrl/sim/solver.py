@@ -15,6 +15,7 @@ one particle or grid node is written once, as Taichi functions, and run by one o
 
 MLS-MPM (Hu et al. 2018) with quadratic B-splines and APIC transfer; substep order: drivers,
 walls and spouts move; clear grid; P2G; grid update (gravity, walls); G2P; rigid projection.
+(``env_parallel`` clears and updates only the box of nodes its particles touch.)
 
 Rigid bodies couple to the fluid in one of two ways (``SolverConfig.rigid_coupling``; coupling.py):
 
