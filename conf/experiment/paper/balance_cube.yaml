@@ -1,7 +1,7 @@
 # @package _global_
 # Balance cube (paper 5.3) with the paper's hyperparameters (paper/_common.yaml) and FEDG (guide
 # probability 0.3) for 2M frames, the authors' run_balance.sh; pick the method with algo=...
-# Features: pooled until a 3D encoder ships (paper/_common's features=encoder has 2D encoders only).
+# Features: pooled (paper/_common's features=encoder: the balance encoder ships at small quality only).
 #   python recipes/train.py experiment=paper/balance_cube algo=two_step_sd3 seed=0
 defaults:
   - /experiment/paper/_common
