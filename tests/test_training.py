@@ -561,10 +561,10 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
     assert "| random (16 episodes) |" in text and "-1.00 ± 0.50" in text.replace("−", "-")
 
 
-SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "scoop_balls")
+SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "scoop_balls", "balance_ball")
 #: those a 4-episode check can tell from random actions; scoop_balls' controller is within ~1 s.e.
 #: of them over 64 episodes (108.9 +- 21.8 against 77.2 +- 17.5, docs/results/cpu_500k/README.md)
-CLEARLY_ABOVE_RANDOM = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls")
+CLEARLY_ABOVE_RANDOM = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "balance_ball")
 
 
 def test_shipped_controllers_rebuild_and_act_on_their_task():
