@@ -1,8 +1,8 @@
 # @package _global_
 # FEDG's learning check at CPU scale (issue 14, docs/results/balance_fedg/): the cpu/<task>
 # settings (small quality, pooled features, 128-128 networks, K = 10, batch 128, 0.25 updates per
-# frame) for FRAMES frames, with or without FEDG (fedg=on|off on the command line). Not a preset
-# itself; see fedg_check/<task>.
+# frame) for 150k frames (balance_double_ball: 100k), with or without FEDG (fedg=on|off on the
+# command line). Not a preset itself; see fedg_check/<task>.
 defaults:
   - /experiment/cpu/_common
 collector:

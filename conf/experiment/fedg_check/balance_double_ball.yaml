@@ -4,3 +4,7 @@
 defaults:
   - /experiment/fedg_check/_common
   - override /env: balance_double_ball
+collector:
+  total_frames: 100000        # seed 0 ran 100k frames to finish within a session; seeds match it
+replay:
+  size: 100000
