@@ -8,7 +8,7 @@ import numpy as np
 
 from ..config import Domain
 from ..geometry import Ball, Box, Cross, Octahedron
-from ..scene import SceneBuilder
+from ..scene import Collider, SceneBuilder
 from .spec import SceneSpec, body_points
 
 #: the body shapes of the balance tasks (paper section 5.3, Fig. 11)
@@ -37,7 +37,9 @@ def equal_volume_shape(kind: str, ball_radius: float, cross_width: float):
 class BalanceScene(SceneSpec):
     """The authors' 3D balance scene: a spout under heavy bodies (two balls by default) in a thin
     slab of fluid region; the spout fills a pool of reserved fluid particles, fluid leaving the
-    region is recycled into the pool.
+    region is recycled into the pool. The 3D spout family (balance, transport, music) shares it:
+    ``spout_centers`` puts several spouts on the floor (music_double), ``rigid_colliders`` adds
+    static boxes that stop the bodies but not the fluid (the music keyboard).
 
     At ``quality=1``: 80 x 48 x 32 grid (dx 0.02 m), pool of 20 000 particles emitted at dx / 2
     spacing, bodies of ~700 particles (the authors used hollow shells of 700 points; these are
@@ -60,6 +62,8 @@ class BalanceScene(SceneSpec):
     #: raised to 0.08 and the removal plane to 0.07, keeping "fluid that falls back is recycled
     #: before it can pool on the floor".
     spout_center: tuple = (0.85, 0.08, 0.32)
+    #: m, one centre per spout at reset; None: the one spout at ``spout_center``
+    spout_centers: Optional[tuple] = None
     spout_angle: float = 1.5  #: direction (cos a, sin a, 0) (rad from +x towards +y)
     spout_speed: float = 20.0  #: m/s
     spout_radius: float = 0.06  #: m (disc diameter 0.12) at full outflux
@@ -82,6 +86,8 @@ class BalanceScene(SceneSpec):
     body_centers: tuple = ((0.75, 0.75, 0.32), (0.95, 0.73, 0.32))  #: m, at spawn (before jitter)
     spawn_jitter: float = 0.0  #: m, uniform displacement of each spawn in x and z
     base_ball_particles: int = 700  #: per body at quality 1 (scaled by quality^3)
+    #: ((lo), (hi)) boxes (m) acting on the bodies only: fluid passes through them
+    rigid_colliders: tuple = ()
 
     dim = 3
     has_driver = False
@@ -108,14 +114,23 @@ class BalanceScene(SceneSpec):
     def spout_direction(self) -> tuple:
         return (math.cos(self.spout_angle), math.sin(self.spout_angle), 0.0)
 
+    @property
+    def spout_starts(self) -> tuple:
+        """The centre (m) of every spout at reset."""
+        return tuple(tuple(c) for c in self.spout_centers) if self.spout_centers else (tuple(self.spout_center),)
+
+    @property
+    def n_spouts(self) -> int:
+        return len(self.spout_starts)
+
     def spout_commands(self, num_envs: int) -> tuple:
-        """The reset pose of the spout for every env, as :meth:`MPMSolver.set_spout_commands`
-        arguments ``(center [B, 1, 3], direction [B, 1, 3], speed [B, 1], radius [B, 1])``."""
-        b = int(num_envs)
-        return (np.tile(np.asarray(self.spout_center, np.float32), (b, 1, 1)),
-                np.tile(np.asarray(self.spout_direction, np.float32), (b, 1, 1)),
-                np.full((b, 1), self.spout_speed, np.float32),
-                np.full((b, 1), self.spout_radius * self.initial_outflux, np.float32))
+        """The reset pose of the spouts for every env, as :meth:`MPMSolver.set_spout_commands`
+        arguments ``(center [B, S, 3], direction [B, S, 3], speed [B, S], radius [B, S])``."""
+        b, s = int(num_envs), self.n_spouts
+        return (np.tile(np.asarray(self.spout_starts, np.float32), (b, 1, 1)),
+                np.tile(np.asarray(self.spout_direction, np.float32), (b, s, 1)),
+                np.full((b, s), self.spout_speed, np.float32),
+                np.full((b, s), self.spout_radius * self.initial_outflux, np.float32))
 
     def build(self, rng: Optional[np.random.Generator] = None) -> tuple:
         rng = rng if rng is not None else np.random.default_rng()
@@ -127,9 +142,12 @@ class BalanceScene(SceneSpec):
                 c = c + self.spawn_jitter * (2.0 * rng.random(3) - 1.0) * np.array([1.0, 0.0, 1.0])
             pts, spacing = body_points(shape, c, self.n_ball, 3)
             sb.add_body(pts, density=self.ball_density, spacing=spacing)
-        sb.add_spout(self.spout_center, self.spout_direction, speed=self.spout_speed,
-                     radius=self.spout_radius * self.initial_outflux,
-                     spacing=self.emit_spacing_cells * self.dx)
+        for center in self.spout_starts:
+            sb.add_spout(center, self.spout_direction, speed=self.spout_speed,
+                         radius=self.spout_radius * self.initial_outflux,
+                         spacing=self.emit_spacing_cells * self.dx)
+        for lo, hi in self.rigid_colliders:
+            sb.add_collider(Collider(lo, hi, materials=("rigid",)))
         sb.reserve_fluid(self.n_pool)
         sb.set_fluid_region(*self.fluid_region)
         return sb.build()
