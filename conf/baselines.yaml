@@ -8,7 +8,8 @@ defaults:
   - _self_
 
 envs: [scoop_balls, scoop_target_balls, squeeze_double_walls, squeeze_single_wall, squeeze_target_balls,
-       balance_ball, balance_double_ball, balance_cube, balance_cross, balance_octahedron]
+       balance_ball, balance_double_ball, balance_cube, balance_cross, balance_octahedron,
+       transport_x, transport_3d, music_single, music_double]
 qualities: [small]
 policies: [random, heuristic]
 episodes: 64          # per (env, quality, policy)

@@ -13,13 +13,15 @@ from fsc_torchrl.sim.materials import Material
 SCOOP = ("scoop_balls", "scoop_target_balls")
 
 
-SMALL_FIELDS = {"scoop": (2, 64, 64), "squeeze": (2, 64, 64), "balance": (3, 40, 24, 16)}  # the small grids
+SMALL_FIELDS = {"scoop": (2, 64, 64), "squeeze": (2, 64, 64), "balance": (3, 40, 24, 16),  # the small grids
+                "transport": (3, 40, 24, 16), "music": (3, 40, 24, 16)}
+SPOUT_FAMILY = ("balance", "transport", "music")  # the 3D tasks
 
 
 # one batch size per env (an env compiles its kernels for ~10 s per batch size; the gymnasium
-# test runs batch 1): 3 for the 2D envs, 2 for the balance envs (tests/test_balance.py's env,
+# test runs batch 1): 3 for the 2D envs, 2 for the 3D envs (tests/test_balance.py's env,
 # which then reuses the compiled kernels)
-@pytest.mark.parametrize("name, num_envs", [(name, 2 if env_config(name)["task"] == "balance" else 3)
+@pytest.mark.parametrize("name, num_envs", [(name, 2 if env_config(name)["task"] in SPOUT_FAMILY else 3)
                                             for name in ENVS])
 def test_check_env_specs(name, num_envs):
     """Every registered env (a new task gets this check by being in ENVS)."""

@@ -7,5 +7,6 @@ num_bits: 1               # copies of the guide bit appended to the state (autho
 ratio: [1.0, 1.0]         # D : D_Omega rows of one optim.batch_size batch (batch_per_buffer=false)
 batch_per_buffer: false   # true: optim.batch_size rows from EACH of D and D_Omega per update, as the
                           # authors' code (256 + 256; ratio unused); false: one batch split by ratio
-subgoal_atol: 0.0         # r_Omega(s) counts as reached where |r_Omega(s)| > subgoal_atol
+subgoal_atol: null        # r_Omega(s) counts as reached where |r_Omega(s)| > subgoal_atol; null: the task's
+                          # own (0, but n (w1 + w2) for music, whose guide reward is dense outside Omega)
 subgoal_terminates: false # true: the guide's episode ends in Omega (see FEDGRouter)

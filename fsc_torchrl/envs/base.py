@@ -64,6 +64,9 @@ class FluidTask(abc.ABC):
     #: whether the task has a sub-goal region Omega (FEDG): its :meth:`evaluate` then returns
     #: ``subgoal_reward``; without one the env's ``subgoal_reward`` is 0 and fedg=on is refused
     defines_subgoal: bool = False
+    #: Omega is ``|subgoal_reward| > subgoal_atol`` (FEDG's default threshold; a task whose guide
+    #: reward is dense outside Omega, as music's, sets its own)
+    subgoal_atol: float = 0.0
 
     @property
     @abc.abstractmethod

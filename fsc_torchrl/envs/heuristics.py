@@ -8,6 +8,8 @@ the env it was built for (its task geometry and each env's episode step), so it 
 for comparison and a smoke test of the physics, not a learned controller.
 """
 
+from typing import Optional
+
 import numpy as np
 import torch
 from tensordict import TensorDictBase
@@ -261,18 +263,24 @@ class BalanceHeuristic:
 
     def actions(self) -> np.ndarray:
         task, solver = self.task, self.env.solver
-        cfg, spout = task.config, task.spout
         bodies = solver.body_state()
         p, v = bodies["position"], bodies["velocity"]  # [B, n, 3]
         idx = np.arange(solver.num_envs)
         j = task.lower_body(p)
-        pj, vj = p[idx, j], v[idx, j]
-        goal = task.targets[j][:, [0, 2]]
-        offset = self.lead * vj[:, [0, 2]] + self.k_position * (pj[:, [0, 2]] - goal)
-        target = pj[:, [0, 2]] + np.clip(offset, -self.max_offset, self.max_offset)
+        return self.spout_action(task.spout, p[idx, j], v[idx, j], task.targets[j])
+
+    def spout_action(self, spout, position: np.ndarray, velocity: np.ndarray, goal: np.ndarray,
+                     outflux_floor: Optional[np.ndarray] = None) -> np.ndarray:
+        """``[B, 4]``: one spout's action that holds the body at ``position``/``velocity`` (``[B, 3]``)
+        towards ``goal`` (``[B, 3]``, m); ``outflux_floor`` (``[B]``) raises the outflux where set."""
+        cfg = self.task.config
+        offset = self.lead * velocity[:, [0, 2]] + self.k_position * (position[:, [0, 2]] - goal[:, [0, 2]])
+        target = position[:, [0, 2]] + np.clip(offset, -self.max_offset, self.max_offset)
         accel = self.kp * (target - spout.center[:, [0, 2]]) - self.kd * spout.rates[:, :2]
         alpha = self.kp_angle * (0.5 * np.pi - spout.angle) - self.kd_angle * spout.rates[:, 2]
-        outflux = self.hover + self.k_height * (task.targets[j, 1] - pj[:, 1]) - self.k_speed * vj[:, 1]
+        outflux = self.hover + self.k_height * (goal[:, 1] - position[:, 1]) - self.k_speed * velocity[:, 1]
+        if outflux_floor is not None:
+            outflux = np.maximum(outflux, outflux_floor)
         miss = np.linalg.norm(target - spout.center[:, [0, 2]], axis=1)
         outflux = np.clip(outflux, 0.0, 1.0) * np.clip(1.0 - miss / self.aim_distance, 0.0, 1.0)
         scales = np.asarray(cfg.accel_scales)
@@ -284,8 +292,47 @@ class BalanceHeuristic:
         return td.set("action", torch.as_tensor(self.actions(), device=td.device))
 
 
+class TransportHeuristic(BalanceHeuristic):
+    """Transport: the balance heuristic aimed at the current target p*: the spout stays under
+    the ball offset away from the target (``k_position``), so the jet pushes the ball towards it."""
+
+    def __init__(self, env: FluidSolidEnv, k_position: float = 0.3, max_offset: float = 0.06, **gains):
+        super().__init__(env, k_position=k_position, max_offset=max_offset, **gains)
+
+    def actions(self) -> np.ndarray:
+        task = self.task
+        p, v = task.read_bodies(self.env.solver)
+        return self.spout_action(task.spout, p[:, 0], v[:, 0], task.targets)
+
+
+class MusicHeuristic(BalanceHeuristic):
+    """Music: spout j keeps ball j at the guide height under its target key and, ``launch_lead``
+    control steps before the note, opens to at least ``launch_outflux`` so the ball rises to the
+    keys; with no note left it hovers under the keyboard's centre."""
+
+    def __init__(self, env: FluidSolidEnv, launch_lead: int = 25, launch_outflux: float = 0.7, **gains):
+        super().__init__(env, **gains)
+        self.launch_lead, self.launch_outflux = int(launch_lead), float(launch_outflux)
+
+    def actions(self) -> np.ndarray:
+        task, cfg = self.task, self.task.config
+        p, v = task.read_bodies(self.env.solver)
+        times, keys = task.target_notes()
+        steps = self.env.steps
+        actions = []
+        for j, spout in enumerate(task.spouts):
+            has = keys[:, j] >= 0
+            key_x = np.where(has, task.key_centers[np.maximum(keys[:, j], 0)], np.mean(cfg.keyboard_x_range))
+            goal = np.stack([key_x, np.full_like(key_x, cfg.guide_height), np.full_like(key_x, cfg.spawn[j][2])], axis=1)
+            to_note = times[:, j] - steps
+            launch = has & (to_note <= self.launch_lead) & (to_note >= -cfg.hit_window)
+            actions.append(self.spout_action(spout, p[:, j], v[:, j], goal, np.where(launch, self.launch_outflux, 0.0)))
+        return np.concatenate(actions, axis=1)
+
+
 #: heuristic name -> policy class; a task names its own in ``heuristic_name``
-HEURISTICS = {"balance": BalanceHeuristic, "scoop": ScoopHeuristic, "scoop_target": ScoopTargetHeuristic, "squeeze": SqueezeHeuristic}
+HEURISTICS = {"balance": BalanceHeuristic, "music": MusicHeuristic, "scoop": ScoopHeuristic,
+              "scoop_target": ScoopTargetHeuristic, "squeeze": SqueezeHeuristic, "transport": TransportHeuristic}
 
 
 def make_heuristic(env: FluidSolidEnv):

@@ -9,21 +9,26 @@ from omegaconf import OmegaConf
 
 from .balance import BalanceConfig, BalanceTask
 from .base import FluidSolidEnv
+from .music import MusicConfig, MusicTask
 from .scoop import ScoopConfig, ScoopTask
 from .squeeze import SqueezeConfig, SqueezeTask
+from .transport import TransportConfig, TransportTask
 
 #: task family -> (config dataclass, task class); a conf/env file names its family as ``task``.
 #: Each task class names its env qualities (``QUALITIES``) and its scripted baseline
 #: (``heuristic_name``, a key of :data:`fsc_torchrl.envs.heuristics.HEURISTICS`).
 TASK_FAMILIES = {
     "balance": (BalanceConfig, BalanceTask),
+    "music": (MusicConfig, MusicTask),
     "scoop": (ScoopConfig, ScoopTask),
     "squeeze": (SqueezeConfig, SqueezeTask),
+    "transport": (TransportConfig, TransportTask),
 }
 
 #: every registered env name (each has conf/env/<name>.yaml)
 ENVS = ("scoop_balls", "scoop_target_balls", "squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls",
-        "balance_ball", "balance_double_ball", "balance_cube", "balance_cross", "balance_octahedron")
+        "balance_ball", "balance_double_ball", "balance_cube", "balance_cross", "balance_octahedron",
+        "transport_x", "transport_3d", "music_single", "music_double")
 
 
 def conf_dir() -> Path:

@@ -53,6 +53,6 @@ def agent_from_state(cfg: DictConfig, path: Path, frames: int, *, specs: Optiona
     if cfg.fedg.enabled:
         from ..modules import FEDGGuideSelector
 
-        policy = FEDGGuideSelector(policy, cfg.fedg.guide_prob, subgoal_atol=cfg.fedg.subgoal_atol)
+        policy = FEDGGuideSelector(policy, cfg.fedg.guide_prob, subgoal_atol=(specs or trained).fedg_subgoal_atol(cfg.fedg))
     return LoadedAgent(cfg=cfg, algorithm=algorithm, policy=policy, checkpoint=path, frames=int(frames),
                        specs=specs or trained)

@@ -150,6 +150,13 @@ class EnvSpecs:
     episode_length: int
     metric_keys: tuple
     has_subgoal_reward: bool  #: the env has a sub-goal region Omega (its subgoal_reward is not always 0)
+    #: the task's Omega is |subgoal_reward| > subgoal_atol (0 but for music's dense guide reward)
+    subgoal_atol: float = 0.0
+
+    def fedg_subgoal_atol(self, fedg_cfg) -> float:
+        """The threshold FEDG uses: ``fedg.subgoal_atol`` where set, else the task's."""
+        atol = fedg_cfg.get("subgoal_atol", None)
+        return self.subgoal_atol if atol is None else float(atol)
 
     @classmethod
     def from_env(cls, env: EnvBase, episode_len: int) -> "EnvSpecs":
@@ -157,10 +164,12 @@ class EnvSpecs:
         task = getattr(fluid_env(env), "task", None)
         # a fluid env always writes subgoal_reward (0 without a sub-goal): its task says whether it has one
         subgoal = task.defines_subgoal if task is not None else keys.SUBGOAL_REWARD in obs_spec.keys()
-        return cls.from_specs(obs_spec, env.action_spec_unbatched, episode_len, subgoal)
+        return cls.from_specs(obs_spec, env.action_spec_unbatched, episode_len, subgoal,
+                              float(getattr(task, "subgoal_atol", 0.0)))
 
     @classmethod
-    def from_specs(cls, obs_spec, action_spec: TensorSpec, episode_len: int, has_subgoal_reward: bool) -> "EnvSpecs":
+    def from_specs(cls, obs_spec, action_spec: TensorSpec, episode_len: int, has_subgoal_reward: bool,
+                   subgoal_atol: float = 0.0) -> "EnvSpecs":
         metric_keys = tuple(obs_spec[keys.METRICS].keys()) if keys.METRICS in obs_spec.keys() else ()
         return cls(
             observation_dim=int(obs_spec[keys.OBSERVATION].shape[-1]),
@@ -168,6 +177,7 @@ class EnvSpecs:
             episode_length=int(episode_len),
             metric_keys=metric_keys,
             has_subgoal_reward=bool(has_subgoal_reward),
+            subgoal_atol=float(subgoal_atol),
         )
 
 
@@ -191,4 +201,4 @@ def specs_from_config(cfg: DictConfig) -> EnvSpecs:
     features = make_feature_transform(cfg.features, cfg.env_name, env_cfg.quality)
     if features is not None:
         obs = features.transform_observation_spec(obs)
-    return EnvSpecs.from_specs(obs, specs["action"], task.max_steps, task.defines_subgoal)
+    return EnvSpecs.from_specs(obs, specs["action"], task.max_steps, task.defines_subgoal, task.subgoal_atol)

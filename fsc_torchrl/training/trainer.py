@@ -169,7 +169,8 @@ class Trainer:
         if cfg.fedg.enabled:
             from ..modules import FEDGGuideSelector
 
-            selector = FEDGGuideSelector(acting, cfg.fedg.guide_prob, subgoal_atol=cfg.fedg.subgoal_atol, seed=seed)
+            selector = FEDGGuideSelector(acting, cfg.fedg.guide_prob, subgoal_atol=self.specs.fedg_subgoal_atol(cfg.fedg),
+                                         seed=seed)
             acting = selector
         if self.algorithm.family == DETERMINISTIC:
             noise = make_exploration(cfg.exploration, self.specs.action_spec, self.episode_length, seed=seed)
@@ -193,7 +194,8 @@ class Trainer:
         self.builder = NStepTransitionBuilder(self.algorithm.num_steps)
         if cfg.fedg.enabled:
             self.buffers[GUIDE_BUFFER] = make_replay_buffer(cfg.replay, device=cfg.device, scratch_dir=scratch / GUIDE_BUFFER)
-            self.router = FEDGRouter(subgoal_atol=cfg.fedg.subgoal_atol, subgoal_terminates=cfg.fedg.subgoal_terminates)
+            self.router = FEDGRouter(subgoal_atol=self.specs.fedg_subgoal_atol(cfg.fedg),
+                                     subgoal_terminates=cfg.fedg.subgoal_terminates)
             self.sampler = MixedReplaySampler(self.buffers[TASK_BUFFER], self.buffers[GUIDE_BUFFER],
                                               ratio=tuple(cfg.fedg.ratio),
                                               batch_per_buffer=bool(cfg.fedg.get("batch_per_buffer", False)))
