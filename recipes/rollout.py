@@ -3,7 +3,9 @@
     python recipes/rollout.py env=scoop_balls policy=heuristic out=scoop.gif [env.quality=paper]
     python recipes/rollout.py env=squeeze_double_walls policy=pretrained   # the shipped controller
 
-Prints the episode return and the last step's task metrics.
+Prints the episode return and the last step's task metrics. On the music tasks the frames mark
+the target keys and the hits, and a piano roll of the script and the hits is written beside the
+GIF (``<out>_notes.png``).
 """
 
 from pathlib import Path
@@ -66,6 +68,15 @@ def main(cfg: DictConfig) -> None:
     metrics = {k: float(v) for k, v in nxt["metrics"].items()}
     print(f"{name} / {cfg.policy}: {t + 1} steps, return {ret:.2f}, final metrics {metrics}")
     print(f"wrote {path} ({len(frames)} frames)")
+    task = base.task
+    if hasattr(task, "hit_log"):  # the music tasks: the script against what was played
+        from fsc_torchrl.envs.music_scripts import KEY_NAMES
+        from fsc_torchrl.training.plots import plot_music_notes
+
+        roll = plot_music_notes(task.scripts()[0], task.hit_log(0), task.control_dt,
+                                path.with_name(path.stem + "_notes.png"), t + 1, KEY_NAMES,
+                                title=f"{name} / {cfg.policy}: {int(metrics['notes_played'])} notes played")
+        print(f"wrote {roll}")
 
 
 if __name__ == "__main__":

@@ -259,3 +259,31 @@ def test_transport_heuristic_reaches_targets():
         td = env.step(policy(td))["next"]
         assert not td["done"].any()
     assert td["metrics", "targets_reached"].min() >= 1
+
+
+def test_frames_mark_the_target_key_and_flash_a_hit():
+    task, solver = _music(script="scale")
+    task.evaluate(solver, np.array([100]))  # target C at step 200, no hit yet
+    blank = np.full((1, 96, 160, 3), 245, dtype=np.uint8)  # 10 px per 0.1 m
+    frames = task.decorate_frames(blank, (1.6, 0.96, 0.64))
+    assert np.array_equal(blank, np.full_like(blank, 245))  # the input is left as it was
+    keyboard_rows = slice(0, 96 - 80)  # the key plane at y 0.8 m
+    c_key = frames[0, keyboard_rows, 47:55]  # C spans x 0.45-0.564 m: columns 45-56, inside the lines
+    d_key = frames[0, keyboard_rows, 59:66]
+    assert np.all(c_key != 245) and np.all(d_key == 245)
+    assert np.all(frames[0, 16:, :] == 245)  # nothing below the keyboard
+    solver.p[0, 0] = (task.key_centers[0], task.config.key_plane - task.half_height, 0.32)
+    task.evaluate(solver, np.array([200]))  # C played on time: its key flashes green
+    frames = task.decorate_frames(blank, (1.6, 0.96, 0.64))
+    assert tuple(frames[0, 5, 50]) == (40, 180, 60)
+    assert task.hit_log(0) == [(200, 0, 0, True)]
+
+
+def test_the_note_plot_is_written(tmp_path):
+    from fsc_torchrl.envs.music_scripts import KEY_NAMES
+    from fsc_torchrl.training.plots import plot_music_notes
+
+    script = load_script("twinkle", 1, 0.004, 1500)
+    out = plot_music_notes(script, [(200, 0, 0, True), (310, 0, 3, False)], 0.004, tmp_path / "roll.png", 1500,
+                           KEY_NAMES)
+    assert out.stat().st_size > 1000

@@ -99,6 +99,11 @@ class FluidTask(abc.ABC):
     def evaluate(self, solver: MPMSolver, steps: np.ndarray) -> TaskOutput:
         """Observation, reward, termination and metrics of every env after a step (or reset)."""
 
+    def decorate_frames(self, frames: np.ndarray, domain_size: Sequence[float]) -> np.ndarray:
+        """Task marks drawn over the solver's frames ``[B, H, W, 3]`` uint8 (x right, y up over
+        ``domain_size`` m), e.g. music's target keys; default: none."""
+        return frames
+
 
 def field_shape(task: FluidTask, layout: SceneLayout) -> tuple:
     """``(dim, *grid)`` of the task's ``fluid_velocity`` (its ``sample_res``, else the simulation grid)."""
@@ -254,7 +259,7 @@ class FluidSolidEnv(EnvBase):
     # -- rendering ----------------------------------------------------------------------------
     def render(self, width: int = 256) -> torch.Tensor:
         """RGB frames ``[num_envs, H, W, 3]`` uint8 (works with TorchRL's PixelRenderTransform)."""
-        return torch.from_numpy(self.solver.render(width))
+        return torch.from_numpy(self.task.decorate_frames(self.solver.render(width), self.layout.domain.size))
 
     @property
     def steps(self) -> np.ndarray:

@@ -60,6 +60,8 @@ from ..sim.scenes.spec import body_points
 
 #: the time-to-note observation is clipped to this range (s)
 NOTE_TIME_CLIP = (-1.0, 2.0)
+#: control steps a hit key stays lit in rendered frames
+FLASH_STEPS = 25
 
 
 @dataclass
@@ -133,6 +135,7 @@ class MusicTask(SpoutTask):
         self._next = None  # [B, n] index of each ball's target note
         self._contact = None  # [B, n] touching the keys at the last step
         self._counts = None  # [B, 4] notes played, notes due, hits, sum of played timing errors
+        self._hit_log = None  # [B] lists of (step, ball, key, played) of the episode's hits
 
     def _scene_options(self) -> dict:
         cfg = self.config
@@ -155,6 +158,7 @@ class MusicTask(SpoutTask):
         self._next = np.zeros((num_envs, n), dtype=np.int64)
         self._contact = np.zeros((num_envs, n), dtype=bool)
         self._counts = np.zeros((num_envs, 4))
+        self._hit_log = [[] for _ in range(num_envs)]
 
     def on_reset(self, solver, env_ids, rngs):
         super().on_reset(solver, env_ids, rngs)
@@ -165,6 +169,8 @@ class MusicTask(SpoutTask):
         self._next[env_ids] = 0
         self._contact[env_ids] = False
         self._counts[env_ids] = 0.0
+        for i in env_ids:
+            self._hit_log[i] = []
 
     def scripts(self) -> list:
         """Each env's script of the current episode."""
@@ -181,10 +187,44 @@ class MusicTask(SpoutTask):
                     times[i, j], keys[i, j] = self._scripts[i].times[j][k], self._scripts[i].keys[j][k]
         return times, keys
 
+    def hit_log(self, env: int = 0) -> list:
+        """``(step, ball, key, played)`` of every hit of ``env``'s episode so far."""
+        return list(self._hit_log[env])
+
     def key_under(self, x: np.ndarray) -> np.ndarray:
         """The key index over each x (m), clipped to the keyboard."""
         lo = self.config.keyboard_x_range[0]
         return np.clip(np.floor((x - lo) / self.key_width).astype(np.int64), 0, len(KEY_NAMES) - 1)
+
+    # -- frames -------------------------------------------------------------------------------
+    def decorate_frames(self, frames: np.ndarray, domain_size) -> np.ndarray:
+        """The keys drawn on the keyboard: each ball's target key in its colour (brighter as the
+        note nears), a key flashing green for a played note and red for a wrong hit (for
+        ``FLASH_STEPS`` after it), dark lines between keys."""
+        from ..sim.render import BODY_PALETTE
+
+        frames = frames.copy()
+        b, height, width = frames.shape[:3]
+        sx, sy = width / domain_size[0], height / domain_size[1]
+        col = lambda x: int(np.clip(round(x * sx), 0, width))
+        top_row = 0
+        bottom_row = int(np.clip(round(height - self.config.key_plane * sy), 0, height))
+        lo = self.config.keyboard_x_range[0]
+        edges = [col(lo + k * self.key_width) for k in range(len(KEY_NAMES) + 1)]
+        times, keys = self.target_notes() if self._next is not None else (np.full((b, self.n_bodies), -1),) * 2
+        steps = self._counted if self._counted is not None else np.zeros(b, np.int64)
+        for i in range(b):
+            for j in range(self.n_bodies):
+                if keys[i, j] >= 0:
+                    closeness = np.clip(1.0 - (times[i, j] - steps[i]) / 200.0, 0.25, 1.0)
+                    color = 255 - closeness * (255 - np.asarray(BODY_PALETTE[j % len(BODY_PALETTE)]))
+                    frames[i, top_row:bottom_row, edges[keys[i, j]]:edges[keys[i, j] + 1]] = color.astype(np.uint8)
+            for t, j, key, played in self._hit_log[i] if self._hit_log is not None else ():
+                if 0 <= steps[i] - t < FLASH_STEPS:
+                    frames[i, top_row:bottom_row, edges[key]:edges[key + 1]] = (40, 180, 60) if played else (220, 40, 40)
+            for e in edges:
+                frames[i, top_row:bottom_row, max(e - 1, 0):e + 1] = (60, 60, 60)
+        return frames
 
     # -- evaluation ---------------------------------------------------------------------------
     def evaluate(self, solver, steps) -> TaskOutput:
@@ -206,14 +246,17 @@ class MusicTask(SpoutTask):
                 hit = contact[i, j] and not self._contact[i, j]
                 if not hit:
                     reward[i] -= mu4
-                elif self._next[i, j] < len(times):
-                    dt, dk = abs(t - times[self._next[i, j]]), abs(self.key_under(p[i, j, 0]) - keys[self._next[i, j]])
+                    continue
+                key, played = int(self.key_under(p[i, j, 0])), False
+                if self._next[i, j] < len(times):
+                    dt, dk = abs(t - times[self._next[i, j]]), abs(key - keys[self._next[i, j]])
                     reward[i] += mu1 - mu2 * dt - mu3 * dk
                     played = dk == 0 and dt <= cfg.hit_window
                     self._counts[i] += (played, 1, 1, dt if played else 0.0)
                     self._next[i, j] += 1
                 else:
                     self._counts[i, 2] += 1
+                self._hit_log[i].append((int(t), j, key, bool(played)))
             self._contact[i] = contact[i]
         hit_bound = out.any(axis=1)
         reward = reward - cfg.bound_penalty * hit_bound

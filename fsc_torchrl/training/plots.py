@@ -105,3 +105,32 @@ def plot_convergence(groups: Dict[str, Sequence], out_path, name: str = EVAL_RET
     fig.savefig(out_path, dpi=DPI)
     plt.close(fig)
     return out_path
+
+
+def plot_music_notes(script, hits: Sequence[tuple], control_dt: float, out_path, steps: int, key_names: Sequence[str],
+                     title: str = "") -> Path:
+    """A piano roll of one music episode: the script's notes (open circles, one colour per ball)
+    and the hits (``(step, ball, key, played)``: filled green where the note was played, red x for
+    a wrong or mistimed hit), time in s across, keys up."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8.0, 3.2), dpi=DPI)
+    for j in range(script.n_balls):
+        shown = script.times[j] <= steps
+        ax.scatter(script.times[j][shown] * control_dt, script.keys[j][shown] + 0.12 * j, s=90, facecolors="none",
+                   edgecolors=f"C{j}", label=f"ball {j}: script")
+    for played, style in ((True, dict(marker="o", color="C2", s=30)), (False, dict(marker="x", color="C3", s=40))):
+        pts = [(t * control_dt, key + 0.12 * j) for t, j, key, ok in hits if ok == played]
+        if pts:
+            ax.scatter(*zip(*pts), label="played" if played else "wrong / mistimed hit", **style)
+    ax.set_yticks(range(len(key_names)), key_names)
+    ax.set_xlim(0, steps * control_dt)
+    ax.set_ylim(-0.6, len(key_names) - 0.4)
+    ax.set_xlabel("time (s)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path)
+    plt.close(fig)
+    return out_path
