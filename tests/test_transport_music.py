@@ -287,3 +287,14 @@ def test_the_note_plot_is_written(tmp_path):
     out = plot_music_notes(script, [(200, 0, 0, True), (310, 0, 3, False)], 0.004, tmp_path / "roll.png", 1500,
                            KEY_NAMES)
     assert out.stat().st_size > 1000
+
+
+def test_transport_frames_mark_the_target():
+    task = make_task("transport_x")
+    _reset(task, FakeSolver([[(0.85, 0.55, 0.32)]]))
+    task._target[:] = (0.8, 0.48, 0.32)
+    frames = task.decorate_frames(np.full((1, 96, 160, 3), 245, dtype=np.uint8), (1.6, 0.96, 0.64))
+    marked = np.argwhere(np.any(frames[0] != 245, axis=-1))
+    # a square of side 2 x 0.04 m around (0.8, 0.48) m at 100 px/m: columns 76-84, rows 44-52
+    assert marked[:, 1].min() == 76 and marked[:, 1].max() == 84
+    assert marked[:, 0].min() == 44 and marked[:, 0].max() == 52

@@ -48,6 +48,7 @@ from .base import TaskOutput
 from .spout_family import SpoutFamilyConfig, SpoutTask, check_non_negative, check_range
 
 VARIANTS = ("x", "3d")
+TARGET_COLOR = (230, 140, 20)  #: the target's square in rendered frames
 TIMEOUT_RULES = ("terminate", "redraw")
 
 
@@ -166,6 +167,21 @@ class TransportTask(SpoutTask):
         u = rng.random() * (left + right)
         x = lo + u if u < left else hi - (left + right - u)
         return np.array([x, cfg.target_height, cfg.target_depth])
+
+    def decorate_frames(self, frames: np.ndarray, domain_size) -> np.ndarray:
+        """The current target drawn as a square of side 2 ``reach_radius`` (front view: x, y)."""
+        if self._target is None:
+            return frames
+        frames = frames.copy()
+        b, height, width = frames.shape[:3]
+        r = self.config.reach_radius
+        for i in range(b):
+            x, y = self._target[i, 0], self._target[i, 1]
+            c0, c1 = (int(np.clip(round(u / domain_size[0] * width), 0, width - 1)) for u in (x - r, x + r))
+            r0, r1 = (int(np.clip(round(height - u / domain_size[1] * height), 0, height - 1)) for u in (y + r, y - r))
+            for rows, cols in ((slice(r0, r1 + 1), [c0, c1]), ([r0, r1], slice(c0, c1 + 1))):
+                frames[i, rows, cols] = TARGET_COLOR
+        return frames
 
     def in_block(self, positions: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """``[B]``: Omega, the ball (``positions [B, 3]``) in the block of its target."""

@@ -12,7 +12,13 @@ squeeze_single_wall    #Balls (balls_in_net), Reward
 squeeze_target_balls   #Good (good_in_net), #Bad (bad_in_net), G/B, Reward, #Steps (good_in_net reached)
 balance_* (5 tasks)    Keep Time (keep_time: steps until a body hit a bound, or the time limit),
                        Height Err. m (height_error), Spout Dist. m (spout_distance), Reward
+transport_x, _3d       #Targets (targets_reached), Steps/Target (time_to_reach), Keep Time, Reward
+music_single, _double  Precision % (hit_precision), #Notes (notes_played), Timing Err. (timing_error,
+                       steps), Keep Time, Reward
 =====================  =============================================================
+
+The paper has no tables for transport and music (Figs. 14-16 and figures in the text: music's
+success rate 85% and double-ball hit precision 75%, which ``Precision %`` measures).
 
 ``G/B`` is the ratio of the mean #good to the mean #bad (``inf`` with no bad ball).
 ``#Steps`` is the control step at which the episode's goal was reached: the first step at which
@@ -49,6 +55,12 @@ PAPER_COLUMNS.update({  # Table 3's keep times, and the balance metrics of each 
     name: [("Keep Time", "keep_time"), ("Height Err. m", "height_error"), ("Spout Dist. m", "spout_distance"),
            ("Reward", RETURN)]
     for name in ("balance_ball", "balance_double_ball", "balance_cube", "balance_cross", "balance_octahedron")})
+PAPER_COLUMNS.update({
+    name: [("#Targets", "targets_reached"), ("Steps/Target", "time_to_reach"), ("Keep Time", "keep_time"),
+           ("Reward", RETURN)] for name in ("transport_x", "transport_3d")})
+PAPER_COLUMNS.update({
+    name: [("Precision %", ("hit_precision", PERCENT)), ("#Notes", "notes_played"), ("Timing Err.", "timing_error"),
+           ("Keep Time", "keep_time"), ("Reward", RETURN)] for name in ("music_single", "music_double")})
 DEFAULT_COLUMNS = [("Reward", RETURN), ("Length", LENGTH)]
 
 
