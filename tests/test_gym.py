@@ -11,7 +11,7 @@ from fsc_torchrl.envs import ENVS, gym_id
 
 #: the wrapper is the same for every env (tests/test_envs.py checks each env's specs): one env per
 #: task family, each built at batch 1 (an env's compile costs 10-15 s)
-CHECKED = ["scoop_balls", "squeeze_target_balls", "balance_ball"]
+CHECKED = ["scoop_balls", "squeeze_target_balls", "balance_ball", "music_double"]  # music: two spouts, marked frames
 
 
 def test_every_env_is_registered():

@@ -298,3 +298,10 @@ def test_transport_frames_mark_the_target():
     # a square of side 2 x 0.04 m around (0.8, 0.48) m at 100 px/m: columns 76-84, rows 44-52
     assert marked[:, 1].min() == 76 and marked[:, 1].max() == 84
     assert marked[:, 0].min() == 44 and marked[:, 0].max() == 52
+
+
+def test_unknown_options_list_the_valid_ones():
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['tempo'\] for env 'music_single'; valid: .*'script'"):
+        make_task("music_single", tempo=2)
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['script'\] for env 'transport_x'; valid: .*'variant'"):
+        make_task("transport_x", script="scale")
