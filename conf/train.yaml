@@ -7,7 +7,7 @@
 # learning_curve.png. Groups: env, algo, exploration, fedg, features, logger, experiment.
 defaults:
   - env: squeeze_double_walls # conf/env/: a fsc_torchrl.envs.ENVS task, or pendulum (gym sanity task)
-  - algo: two_step_sd3        # td3 | sd3 | two_step_sd3 | n_step_sd3 | 2sd3 | sac | ppo
+  - algo: two_step_sd3        # td3 | sd3 | two_step_sd3 | n_step_sd3 | 2sd3 | sac | ppo | trpo
   - exploration: auto         # auto (pink; sac/ppo: their policy's samples) | pink | white | ou (deterministic actors)
   - fedg: "off"              # "off" | on (needs the env's subgoal_reward); quoted: YAML reads a bare off as false
   - features: auto            # auto (pooled; none without a fluid field) | none | pooled | encoder

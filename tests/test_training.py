@@ -70,13 +70,14 @@ def test_every_env_and_algo_composes_and_builds(env, algo):
     specs = specs_from_config(cfg)
     algorithm = make_algorithm(cfg, specs)
     assert algorithm.name == algo
-    assert algorithm.num_steps == (0 if algo == "ppo" else cfg.algo.num_steps)
+    on_policy = cfg.algo.family == "on_policy"
+    assert algorithm.num_steps == (0 if on_policy else cfg.algo.num_steps)
     # and they run: one update on rows of the env's shapes moves the critic (and the actor)
     from fsc_torchrl.training.update_benchmark import on_policy_rows, random_rows
 
     before = algorithm.loss.state_dict()
     before = {k: v.clone() for k, v in before.items()}
-    if algo == "ppo":
+    if on_policy:
         rows = on_policy_rows(algorithm, specs.observation_dim, num_rows=64)
     else:
         rows = random_rows(cfg, specs.observation_dim, specs.action_spec, algorithm.num_steps, num_rows=64)
@@ -233,21 +234,22 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
 
 @pytest.mark.parametrize("algo, extra", [
     ("td3", ["exploration=ou"]), ("sd3", ["exploration=white"]), ("n_step_sd3", ["replay.storage=disk"]),
-    ("2sd3", []), ("sac", []), ("ppo", ["algo.epochs=2"]),
+    ("2sd3", []), ("sac", []), ("ppo", ["algo.epochs=2"]), ("trpo", ["algo.critic_epochs=2"]),
 ])
 def test_other_algos_noises_and_storages_train(tmp_path, algo, extra):
     from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
 
     from fsc_torchrl.modules import PinkNoiseModule
-    from fsc_torchrl.objectives import FastClipPPOLoss, FastSACLoss, FastTD3Loss, SD3Loss, TwoStepSD3Loss
+    from fsc_torchrl.objectives import FastClipPPOLoss, FastSACLoss, FastTD3Loss, SD3Loss, TRPOLoss, TwoStepSD3Loss
 
     run_dir = tmp_path / algo
     trainer = Trainer(tiny(run_dir, f"algo={algo}", "collector.total_frames=400", *extra))
     # the overrides took effect (an ignored one would still train to a finite return)
     loss_class = {"td3": FastTD3Loss, "sd3": SD3Loss, "n_step_sd3": TwoStepSD3Loss, "2sd3": TwoStepSD3Loss,
-                  "sac": FastSACLoss, "ppo": FastClipPPOLoss}[algo]
+                  "sac": FastSACLoss, "ppo": FastClipPPOLoss, "trpo": TRPOLoss}[algo]
     assert type(trainer.algorithm.loss) is loss_class
-    assert trainer.algorithm.num_steps == {"td3": 1, "sd3": 1, "n_step_sd3": 3, "2sd3": 2, "sac": 1, "ppo": 0}[algo]
+    assert trainer.algorithm.num_steps == {"td3": 1, "sd3": 1, "n_step_sd3": 3, "2sd3": 2, "sac": 1, "ppo": 0,
+                                           "trpo": 0}[algo]
     noise_class = {"td3": OrnsteinUhlenbeckProcessModule, "sd3": AdditiveGaussianModule,
                    "n_step_sd3": PinkNoiseModule, "2sd3": PinkNoiseModule}.get(algo)
     assert (trainer.noise is None) if noise_class is None else isinstance(trainer.noise, noise_class)
@@ -255,7 +257,9 @@ def test_other_algos_noises_and_storages_train(tmp_path, algo, extra):
     assert summary["frames"] == 400 and summary["updates"] > 0
     if algo == "ppo":  # epochs x minibatches of each 100-frame batch (minibatch 64: 2 per pass)
         assert summary["updates"] == 4 * 2 * 2
-    assert summary["replay_size"] == (0 if algo == "ppo" else 400)
+    if algo == "trpo":  # one natural-gradient step per 100-frame batch
+        assert summary["updates"] == 4
+    assert summary["replay_size"] == (0 if algo in ("ppo", "trpo") else 400)
     assert torch.isfinite(torch.tensor(summary["final_eval_return"]))
     if "replay.storage=disk" in extra:
         assert any((run_dir / "replay" / "task").rglob("*.memmap"))  # LazyMemmapStorage's files

@@ -1,14 +1,17 @@
 """Losses: SD3 (softmax double-Q with twin actors), the paper's multi-step SD3, TorchRL's TD3,
-SAC and clipped PPO with the lean MLP forward pass (:mod:`.stacked_mlp`), and a fused soft target
-update."""
+SAC and clipped PPO with the lean MLP forward pass (:mod:`.stacked_mlp`), TRPO and SAC with
+Retrace(lambda) targets (which TorchRL lacks), and a fused soft target update."""
 
 from .multistep_sd3 import TwoStepSD3Loss
 from .ppo import FastClipPPOLoss
+from .retrace import SACRetraceLoss, retrace_targets
 from .sac import FastSACLoss
 from .sd3 import SD3Loss
 from .soft_update import ForeachSoftUpdate
 from .stacked_mlp import StackedMLP
 from .td3 import FastTD3Loss
+from .trpo import TRPOLoss, conjugate_gradient
 from .twins import TwinActorPolicy
 
-__all__ = ["FastClipPPOLoss", "FastSACLoss", "FastTD3Loss", "ForeachSoftUpdate", "SD3Loss", "StackedMLP", "TwinActorPolicy", "TwoStepSD3Loss"]
+__all__ = ["FastClipPPOLoss", "FastSACLoss", "FastTD3Loss", "ForeachSoftUpdate", "SACRetraceLoss", "SD3Loss", "StackedMLP",
+           "TRPOLoss", "TwinActorPolicy", "TwoStepSD3Loss", "conjugate_gradient", "retrace_targets"]

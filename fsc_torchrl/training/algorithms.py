@@ -13,6 +13,8 @@ algo               loss                                             replay rows
 ``sac``            :class:`~fsc_torchrl.objectives.FastSACLoss`      1-step
                    (TorchRL's SACLoss, lean forward; TanhNormal)
 ``ppo``            ``torchrl.objectives.ClipPPOLoss`` + ``GAE``      none (on-policy)
+``trpo``           :class:`~fsc_torchrl.objectives.TRPOLoss` + GAE   none (on-policy)
+                   (natural-gradient step in a KL trust region)
 =================  ===============================================  ======================
 """
 
@@ -28,7 +30,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from ..objectives import FastClipPPOLoss, FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SD3Loss, TwinActorPolicy, TwoStepSD3Loss
+from ..objectives import (FastClipPPOLoss, FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SD3Loss, TRPOLoss, TwinActorPolicy,
+                          TwoStepSD3Loss)
 from .allocator import keep_freed_memory_for_reuse
 from .config import ALGOS, DETERMINISTIC, ON_POLICY, STOCHASTIC
 from .environment import EnvSpecs
@@ -277,6 +280,67 @@ class ProximalPolicyOptimization(Algorithm):
                 "state_value").squeeze(-1) / self.reward_scale
 
 
+class TrustRegionPolicyOptimization(Algorithm):
+    """TRPO (Schulman et al. 2015) with :class:`~fsc_torchrl.objectives.TRPOLoss` and GAE: each
+    collector batch gets fresh advantages, one natural-gradient step of the actor on the whole
+    batch (conjugate gradient on Fisher-vector products, scaled to the KL radius ``max_kl`` and
+    checked by a backtracking line search), then ``critic_epochs`` passes of Adam steps of the
+    critic in shuffled minibatches; the batch is then dropped.
+
+    Its :meth:`update` is one policy step and one critic step on the given rows.
+    """
+
+    family = ON_POLICY
+
+    def __init__(self, loss: TRPOLoss, advantage: GAE, policy, *, critic_epochs: int, minibatch_size: int,
+                 lr_critic, max_grad_norm=None, device="cpu"):
+        super().__init__()
+        self.name, self.loss, self.policy, self.num_steps = "trpo", loss, policy, 0
+        self.advantage = advantage
+        self.critic_epochs, self.minibatch_size = int(critic_epochs), int(minibatch_size)
+        self.max_grad_norm = max_grad_norm
+        self.device = device
+        self.optimizers = {"critic": adam(list(loss.critic_network_params.values(True, True)), lr=lr_critic)}
+
+    def _critic_step(self, minibatch: TensorDictBase) -> float:
+        loss = self.loss.loss_critic(minibatch)
+        _step(self.optimizers["critic"], loss, self.max_grad_norm)
+        return loss.item()
+
+    def update(self, rows: TensorDictBase) -> Dict[str, float]:
+        """One policy step on ``rows`` (with their ``advantage``, ``value_target`` and the
+        collector's ``loc``, ``scale`` and log-probability) and one critic step on them."""
+        out = {f"trpo/{k}": v for k, v in self.loss.policy_step(rows).items()}
+        out["loss/critic"] = self._critic_step(rows)
+        self.num_updates += 1
+        return out
+
+    def update_on_policy(self, batch: TensorDictBase) -> Dict[str, float]:
+        """One policy step on the collector batch ``[num_envs, T]``, then ``critic_epochs`` passes
+        of critic steps over its shuffled minibatches."""
+        from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+
+        batch = self.scaled_rewards(batch)
+        with torch.no_grad():
+            self.advantage(batch)
+        rows = batch.reshape(-1)
+        out = {f"trpo/{k}": v for k, v in self.loss.policy_step(rows).items()}
+        buffer = ReplayBuffer(storage=LazyTensorStorage(rows.numel(), device=self.device),
+                              sampler=SamplerWithoutReplacement(), batch_size=self.minibatch_size)
+        buffer.extend(rows)
+        losses = []
+        for _ in range(self.critic_epochs):
+            losses.extend(self._critic_step(minibatch) for minibatch in buffer)
+        self.num_updates += 1
+        out["loss/critic"] = sum(losses) / max(len(losses), 1)
+        return out
+
+    def q_value(self, td: TensorDictBase) -> torch.Tensor:
+        with torch.no_grad():
+            return self.loss.critic_network(td.select(*self.loss.critic_network.in_keys).clone()).get(
+                "state_value").squeeze(-1) / self.reward_scale
+
+
 # -- builders ---------------------------------------------------------------------------------------
 def _pretanh(algo_cfg: DictConfig) -> dict:
     """The pre-tanh penalty options of an algo config (absent: off)."""
@@ -335,7 +399,26 @@ def _ppo(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
                                       device=cfg.device)
 
 
-_BUILDERS = {DETERMINISTIC: _deterministic, STOCHASTIC: _sac, ON_POLICY: _ppo}
+def _trpo(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
+    algo, net, optim = cfg.algo, cfg.network, cfg.optim
+    actor = make_stochastic_actor(specs.observation_dim, specs.action_spec, net, return_log_prob=True)
+    critic = make_state_value(specs.observation_dim, net)
+    loss = TRPOLoss(actor, critic, max_kl=algo.max_kl, cg_iters=algo.cg_iters, cg_damping=algo.cg_damping,
+                    backtrack_coeff=algo.backtrack_coeff, max_backtracks=algo.max_backtracks,
+                    critic_coeff=algo.critic_coeff, loss_critic_type=algo.loss_critic_type,
+                    normalize_advantage=algo.normalize_advantage)
+    advantage = GAE(gamma=optim.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False)
+    max_norm = algo.max_grad_norm if optim.max_grad_norm is None else optim.max_grad_norm
+    return TrustRegionPolicyOptimization(loss, advantage, actor, critic_epochs=algo.critic_epochs,
+                                         minibatch_size=algo.minibatch_size, lr_critic=optim.lr_critic,
+                                         max_grad_norm=max_norm, device=cfg.device)
+
+
+def _on_policy(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
+    return _trpo(cfg, specs, guide_bits) if cfg.algo.name == "trpo" else _ppo(cfg, specs, guide_bits)
+
+
+_BUILDERS = {DETERMINISTIC: _deterministic, STOCHASTIC: _sac, ON_POLICY: _on_policy}
 
 
 def make_algorithm(cfg: DictConfig, specs: EnvSpecs) -> Algorithm:
