@@ -487,6 +487,54 @@ def test_fedg_through_the_trainer_on_a_task_with_a_subgoal(tmp_path):
     assert len(both) == 64 and int(both["guide_bit"].sum()) == 32
 
 
+@pytest.mark.parametrize("baseline", ["cl", "reward_merge"])
+def test_curriculum_and_reward_merge_relabel_what_the_updates_see(tmp_path, baseline):
+    """fedg=cl trains on r_Omega for the first 25% of the frames and on r afterwards; fedg=reward_merge
+    on r + r_Omega throughout (Fig. 13's baselines): checked on the rows each update receives."""
+    total = 1600  # the switch at 400 frames, after learning starts (300)
+    trainer = Trainer(tiny(tmp_path / "run", "env=pendulum_subgoal", f"fedg={baseline}", "algo=td3",
+                           f"collector.total_frames={total}"))
+    assert trainer.selector is None and trainer.router is None  # no guide policy, one buffer
+    seen = []
+    update = trainer.algorithm.update
+
+    def recording(rows):
+        seen.append((trainer.counters.frames, rows["next", "reward"].clone(),
+                     rows["next", "subgoal_reward"].reshape(rows["next", "reward"].shape).clone()))
+        return update(rows)
+
+    trainer.algorithm.update = recording
+    summary = trainer.run()
+    assert summary["frames"] == total and seen
+    stored = trainer.buffers["task"][:]
+    task_rewards = set(stored["next", "reward"].reshape(-1).tolist())
+    for frames, reward, subgoal in seen:
+        if baseline == "cl" and frames < 0.25 * total:
+            torch.testing.assert_close(reward, subgoal)  # the low-level reward
+        elif baseline == "cl":
+            assert set(reward.reshape(-1).tolist()) <= task_rewards  # the task reward, as stored
+        else:
+            assert not set(reward.reshape(-1).tolist()) <= {0.0, 0.05}
+    if baseline == "cl":
+        assert min(f for f, *_ in seen) < 0.25 * total <= max(f for f, *_ in seen)  # both phases ran
+    else:  # r + 1 x r_Omega: rows in Omega carry the task reward plus 0.05
+        rows = trainer.sampler.sample(64)
+        merged = trainer.reward_baseline(rows, 0)
+        torch.testing.assert_close(merged["next", "reward"], rows["next", "reward"] + rows["next", "subgoal_reward"].reshape(
+            rows["next", "reward"].shape))
+    assert (stored["next", "reward"] <= 0).all()  # the buffer keeps Pendulum's own rewards
+
+
+def test_reward_baselines_need_a_subgoal_and_no_guide(tmp_path):
+    with pytest.raises(ValueError, match="fedg.baseline=curriculum needs a task with a sub-goal region"):
+        Trainer(tiny(tmp_path / "a", "env=pendulum", "fedg=cl"))
+    cfg = tiny(tmp_path / "b", "env=pendulum_subgoal", "fedg=cl", "fedg.enabled=true")
+    with pytest.raises(ValueError, match="needs fedg.enabled=false"):
+        validate_config(cfg)
+    with pytest.raises(ValueError, match="unknown fedg.baseline 'bonus'"):
+        validate_config(tiny(tmp_path / "c", "fedg=cl", "fedg.baseline=bonus"))
+
+
 def test_fedg_on_a_task_without_a_subgoal_names_the_env(tmp_path):
     with pytest.raises(ValueError, match="env 'pendulum' defines none"):
         Trainer(tiny(tmp_path / "run", "fedg=on"))

@@ -8,6 +8,7 @@ That resolved config is what ``<run_dir>/config.yaml`` holds and what a resumed 
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Iterable, Optional, Sequence
 
@@ -17,6 +18,8 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 ALGOS = ("td3", "sd3", "two_step_sd3", "n_step_sd3", "2sd3", "sac", "ppo", "trpo")
 #: algo families: how an algo acts and learns
 DETERMINISTIC, STOCHASTIC, ON_POLICY = "deterministic", "stochastic", "on_policy"
+#: fedg.baseline: the reward baselines of Fig. 13 (None: the task reward, with or without FEDG)
+REWARD_BASELINES = (None, "curriculum", "reward_merge")
 #: the noises of a deterministic actor (conf/exploration/)
 EXPLORATIONS = ("pink", "white", "ou")
 #: the exploration of sac and ppo: their stochastic policy's own samples, no added noise
@@ -151,6 +154,15 @@ def validate_config(cfg: DictConfig) -> None:
     _positive_int(cfg.checkpoint.keep, "checkpoint.keep")
     if cfg.fedg.enabled and not isinstance(cfg.fedg.get("batch_per_buffer", False), bool):
         raise ValueError(f"fedg.batch_per_buffer must be true or false, got {cfg.fedg.batch_per_buffer!r}")
+    baseline = cfg.fedg.get("baseline", None)
+    if baseline not in REWARD_BASELINES:
+        raise ValueError(f"unknown fedg.baseline {baseline!r}; valid: {list(REWARD_BASELINES)}")
+    if baseline is not None and cfg.fedg.enabled:
+        raise ValueError(f"fedg.baseline={baseline} is a replacement for FEDG's guide: it needs fedg.enabled=false")
+    if baseline == "curriculum" and not 0.0 <= float(cfg.fedg.switch_fraction) <= 1.0:
+        raise ValueError(f"fedg.switch_fraction must be in [0, 1], got {cfg.fedg.switch_fraction!r}")
+    if baseline == "reward_merge" and not math.isfinite(float(cfg.fedg.subgoal_weight)):
+        raise ValueError(f"fedg.subgoal_weight must be finite, got {cfg.fedg.subgoal_weight!r}")
     if cfg.fedg.enabled and cfg.algo.family != DETERMINISTIC:
         raise ValueError(f"fedg=on needs a deterministic-actor algo (td3, sd3, two_step_sd3, n_step_sd3, 2sd3); "
                          f"got algo={cfg.algo.name!r}")

@@ -83,6 +83,19 @@ class Counters:
     learn_s: float = 0.0  #: time spent in updates
 
 
+def make_reward_baseline(cfg: DictConfig):
+    """The reward relabelling of ``fedg.baseline`` (Fig. 13's CL and reward merge), or None: a
+    function of the sampled rows and the frames collected so far."""
+    from ..data import CurriculumReward, RewardMerge
+
+    baseline = cfg.fedg.get("baseline", None)
+    if baseline == "curriculum":
+        return CurriculumReward(int(cfg.collector.total_frames), float(cfg.fedg.switch_fraction))
+    if baseline == "reward_merge":
+        return RewardMerge(float(cfg.fedg.subgoal_weight))
+    return None
+
+
 class Trainer:
     """Everything of one run, built from a finalized train config (see :mod:`.config`).
 
@@ -155,10 +168,13 @@ class Trainer:
 
     # -- construction ---------------------------------------------------------------------------
     def _build_policy(self) -> None:
-        if self.cfg.fedg.enabled and not self.specs.has_subgoal_reward:
-            raise ValueError(f"fedg=on needs a task with a sub-goal region (its subgoal_reward); env "
+        baseline = self.cfg.fedg.get("baseline", None)
+        if (self.cfg.fedg.enabled or baseline) and not self.specs.has_subgoal_reward:
+            what = "fedg=on" if self.cfg.fedg.enabled else f"fedg.baseline={baseline}"
+            raise ValueError(f"{what} needs a task with a sub-goal region (its subgoal_reward); env "
                              f"{self.cfg.env_name!r} defines none (no 2D fluid task does; env=pendulum_subgoal is a "
                              f"sanity task with one)")
+        self.reward_baseline = make_reward_baseline(self.cfg)
         self.policy, self.noise, self.selector = self._exploring(self.algorithm.policy, int(self.cfg.seed))
 
     def _exploring(self, core, seed: int) -> tuple:
@@ -314,6 +330,8 @@ class Trainer:
         self._fit_observation_norm(batch)
         if self.algorithm.on_policy:
             start = time.perf_counter()
+            if self.reward_baseline is not None:
+                batch = self.reward_baseline(batch, self.counters.frames)
             out = self.algorithm.update_on_policy(batch)
             self.counters.updates = self.algorithm.num_updates
             self.counters.learn_s += time.perf_counter() - start
@@ -325,7 +343,10 @@ class Trainer:
         for _ in range(self._updates_due()):
             if stop.requested:
                 break
-            out = self.algorithm.update(self.sampler.sample(batch_size))
+            rows = self.sampler.sample(batch_size)
+            if self.reward_baseline is not None:
+                rows = self.reward_baseline(rows, self.counters.frames)
+            out = self.algorithm.update(rows)
             self.counters.updates += 1
             for k, v in out.items():
                 sums[k] = sums.get(k, 0.0) + v
