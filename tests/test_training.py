@@ -234,7 +234,8 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
 
 @pytest.mark.parametrize("algo, extra", [
     ("td3", ["exploration=ou"]), ("sd3", ["exploration=white"]), ("n_step_sd3", ["replay.storage=disk"]),
-    ("2sd3", []), ("sac", []), ("ppo", ["algo.epochs=2"]), ("trpo", ["algo.critic_epochs=2"]),
+    ("2sd3", []), ("sac", []), ("ppo", ["algo.epochs=2"]), ("ppo_tdlambda", ["algo.epochs=2"]),
+    ("trpo", ["algo.critic_epochs=2"]),
 ])
 def test_other_algos_noises_and_storages_train(tmp_path, algo, extra):
     from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
@@ -246,26 +247,53 @@ def test_other_algos_noises_and_storages_train(tmp_path, algo, extra):
     trainer = Trainer(tiny(run_dir, f"algo={algo}", "collector.total_frames=400", *extra))
     # the overrides took effect (an ignored one would still train to a finite return)
     loss_class = {"td3": FastTD3Loss, "sd3": SD3Loss, "n_step_sd3": TwoStepSD3Loss, "2sd3": TwoStepSD3Loss,
-                  "sac": FastSACLoss, "ppo": FastClipPPOLoss, "trpo": TRPOLoss}[algo]
+                  "sac": FastSACLoss, "ppo": FastClipPPOLoss, "ppo_tdlambda": FastClipPPOLoss, "trpo": TRPOLoss}[algo]
     assert type(trainer.algorithm.loss) is loss_class
     assert trainer.algorithm.num_steps == {"td3": 1, "sd3": 1, "n_step_sd3": 3, "2sd3": 2, "sac": 1, "ppo": 0,
-                                           "trpo": 0}[algo]
+                                           "ppo_tdlambda": 0, "trpo": 0}[algo]
     noise_class = {"td3": OrnsteinUhlenbeckProcessModule, "sd3": AdditiveGaussianModule,
                    "n_step_sd3": PinkNoiseModule, "2sd3": PinkNoiseModule}.get(algo)
     assert (trainer.noise is None) if noise_class is None else isinstance(trainer.noise, noise_class)
     summary = trainer.run()
     assert summary["frames"] == 400 and summary["updates"] > 0
-    if algo == "ppo":  # epochs x minibatches of each 100-frame batch (minibatch 64: 2 per pass)
+    if algo in ("ppo", "ppo_tdlambda"):  # epochs x minibatches of each 100-frame batch (minibatch 64: 2 per pass)
         assert summary["updates"] == 4 * 2 * 2
     if algo == "trpo":  # one natural-gradient step per 100-frame batch
         assert summary["updates"] == 4
-    assert summary["replay_size"] == (0 if algo in ("ppo", "trpo") else 400)
+    assert summary["replay_size"] == (0 if trainer.algorithm.on_policy else 400)
     assert torch.isfinite(torch.tensor(summary["final_eval_return"]))
     if "replay.storage=disk" in extra:
         assert any((run_dir / "replay" / "task").rglob("*.memmap"))  # LazyMemmapStorage's files
         longer = ["collector.total_frames=500"]
         resumed = train(resume_config(tiny(run_dir, f"resume={run_dir}", *longer), longer))
         assert resumed["frames"] == 500 and resumed["replay_size"] == 500
+
+
+def test_ppo_tdlambda_uses_torchrls_td_lambda_estimator_which_equals_gae_at_equal_lambda():
+    """algo=ppo_tdlambda's advantages are TorchRL's TDLambdaEstimator's (lambda-returns minus V);
+    on one batch they equal GAE's at the same lambda, so only td_lambda sets the two apart."""
+    from tensordict import TensorDict
+    from torchrl.objectives.value import GAE, TDLambdaEstimator
+
+    cfg = compose_config(["env=pendulum", "algo=ppo_tdlambda", "features=none"])
+    algorithm = make_algorithm(cfg, specs_from_config(cfg))
+    assert isinstance(algorithm.advantage, TDLambdaEstimator) and algorithm.name == "ppo_tdlambda"
+    assert float(algorithm.advantage.lmbda) == pytest.approx(cfg.algo.td_lambda)
+    g = torch.Generator().manual_seed(0)
+    done = torch.zeros(3, 7, 1, dtype=torch.bool)
+    done[0, 3] = True  # one termination inside a row
+    states = torch.randn(3, 8, 3, generator=g)  # consecutive states: next.observation[t] = observation[t + 1]
+    batch = TensorDict({"observation": states[:, :-1],
+                        "next": {"observation": states[:, 1:], "reward": torch.randn(3, 7, 1, generator=g),
+                                 "done": done, "terminated": done.clone()}}, [3, 7], names=[None, "time"])
+    critic = algorithm.loss.critic_network
+    tdl = TDLambdaEstimator(gamma=0.9, lmbda=0.7, value_network=critic)(batch.clone())
+    gae = GAE(gamma=0.9, lmbda=0.7, value_network=critic, average_gae=False)(batch.clone())
+    torch.testing.assert_close(tdl["advantage"], gae["advantage"], rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(tdl["value_target"], gae["value_target"], rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="unknown algo.advantage 'vtrace'"):
+        make_algorithm(compose_config(["env=pendulum", "algo=ppo", "features=none", "algo.advantage=vtrace"]),
+                       specs_from_config(cfg))
 
 
 def test_missing_tensorboard_is_a_clear_error(tmp_path):

@@ -1,6 +1,7 @@
 # PPO (Schulman et al. 2017) through torchrl.objectives.ClipPPOLoss + GAE: on-policy, each
 # collector batch is used for `epochs` passes and then dropped (no replay of old data).
 name: ppo
+advantage: gae            # gae | td_lambda (algo=ppo_tdlambda)
 family: on_policy
 clip_epsilon: 0.2
 gae_lambda: 0.95

@@ -13,6 +13,7 @@ algo               loss                                             replay rows
 ``sac``            :class:`~fsc_torchrl.objectives.FastSACLoss`      1-step
                    (TorchRL's SACLoss, lean forward; TanhNormal)
 ``ppo``            ``torchrl.objectives.ClipPPOLoss`` + ``GAE``      none (on-policy)
+``ppo_tdlambda``   ClipPPOLoss + TorchRL's ``TDLambdaEstimator``     none (on-policy)
 ``trpo``           :class:`~fsc_torchrl.objectives.TRPOLoss` + GAE   none (on-policy)
                    (natural-gradient step in a KL trust region)
 =================  ===============================================  ======================
@@ -28,7 +29,7 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
+from torchrl.objectives.value import GAE, TDLambdaEstimator
 
 from ..objectives import (FastClipPPOLoss, FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SD3Loss, TRPOLoss, TwinActorPolicy,
                           TwoStepSD3Loss)
@@ -221,9 +222,9 @@ class ProximalPolicyOptimization(Algorithm):
     family = ON_POLICY
 
     def __init__(self, loss: ClipPPOLoss, advantage: GAE, policy, *, epochs: int, minibatch_size: int,
-                 lr_actor, lr_critic, max_grad_norm=None, device="cpu"):
+                 lr_actor, lr_critic, max_grad_norm=None, device="cpu", name: str = "ppo"):
         super().__init__()
-        self.name, self.loss, self.policy, self.num_steps = "ppo", loss, policy, 0
+        self.name, self.loss, self.policy, self.num_steps = name, loss, policy, 0
         self.advantage = advantage
         self.epochs, self.minibatch_size = int(epochs), int(minibatch_size)
         self.max_grad_norm = max_grad_norm
@@ -392,11 +393,17 @@ def _ppo(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
     loss = FastClipPPOLoss(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_bonus=algo.entropy_coeff > 0,
                            entropy_coeff=algo.entropy_coeff, critic_coeff=algo.critic_coeff,
                            loss_critic_type=algo.loss_critic_type, normalize_advantage=algo.normalize_advantage)
-    advantage = GAE(gamma=optim.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False)
+    kind = algo.get("advantage", "gae")
+    if kind not in ("gae", "td_lambda"):
+        raise ValueError(f"unknown algo.advantage {kind!r} for algo={algo.name}; valid: ['gae', 'td_lambda']")
+    if kind == "td_lambda":  # algo=ppo_tdlambda: TorchRL's TD(lambda) estimator
+        advantage = TDLambdaEstimator(gamma=optim.gamma, lmbda=algo.td_lambda, value_network=critic)
+    else:
+        advantage = GAE(gamma=optim.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False)
     max_norm = algo.max_grad_norm if optim.max_grad_norm is None else optim.max_grad_norm
     return ProximalPolicyOptimization(loss, advantage, actor, epochs=algo.epochs, minibatch_size=algo.minibatch_size,
                                       lr_actor=optim.lr_actor, lr_critic=optim.lr_critic, max_grad_norm=max_norm,
-                                      device=cfg.device)
+                                      device=cfg.device, name=algo.name)
 
 
 def _trpo(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
