@@ -487,6 +487,32 @@ def test_tiny_scoop_run_with_fedg_and_baselines(tmp_path):
         make_env(encoder, num_envs=1, seed=0, quality="paper")
 
 
+def test_resolution_transfer_keeps_the_field_grid_and_writes_one_row_per_resolution(tmp_path):
+    """Fig. 9's transfer: the shipped scoop_balls controller (trained at 64^2) evaluated with the
+    simulation at 64^2 and 96^2; the field it reads stays 64^2, transfer.md has a row for each."""
+    import json
+
+    from fsc_torchrl.training.policy_eval import evaluate_transfer
+
+    cfg = eval_config(policy="pretrained", env_name="scoop_balls", episodes=1, num_envs=1,
+                      env={"quality": None, "max_steps": 5}, video=False, fast_compile=True,
+                      resolutions=[1, 1.5], out_dir=str(tmp_path / "transfer"))
+    transfer = evaluate_transfer(cfg)
+    assert list(transfer["resolutions"]) == ["1", "1.5"]
+    assert [v["grid"] for v in transfer["resolutions"].values()] == [64, 96]
+    text = (tmp_path / "transfer" / "transfer.md").read_text()
+    assert "| 64² (×1) |" in text and "| 96² (×1.5) |" in text
+    one = json.loads((tmp_path / "transfer" / "resolution_1.5" / "results.json").read_text())
+    assert one["env_overrides"]["resolution"] == 1.5 and one["training_quality"] == "small"
+    from fsc_torchrl.envs import make_env as make_benchmark_env
+
+    env = make_benchmark_env("scoop_balls", num_envs=1, resolution=1.5)  # what the evaluation ran
+    assert env.layout.domain.res == (96, 96) and tuple(env.reset()["fluid_velocity"].shape) == (1, 2, 64, 64)
+    with pytest.raises(ValueError, match="env 'balance_ball' has no option 'resolution'"):
+        evaluate(eval_config(policy="random", env_name="balance_ball", episodes=1, num_envs=1,
+                             env={"quality": None, "resolution": 2.0}, video=False, out_dir=str(tmp_path / "3d")))
+
+
 # -- FEDG ----------------------------------------------------------------------------------------------
 def test_fedg_through_the_trainer_on_a_task_with_a_subgoal(tmp_path):
     """fedg=on on the sanity task with a sub-goal region (Pendulum, pole within 0.5 rad of upright):

@@ -2,6 +2,7 @@
 # Options: fsc_torchrl.envs.scoop.ScoopConfig.
 task: scoop
 quality: small            # small: 64^2 grid (CPU training, tests); paper: 128^2 as in the paper
+resolution: null          # simulation resolution factor (1 = 64^2 grid); null: the quality's. The field stays on the quality's grid (Fig. 9 transfer)
 target_balls: false
 max_steps: 150            # control steps of 8 ms
 rigid_coupling: shared        # shared | two_phase: ball-fluid coupling (fsc_torchrl.sim.solver docstring)

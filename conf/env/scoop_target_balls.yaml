@@ -2,6 +2,7 @@
 # Success: both good balls and no bad ball in the spoon. Options: fsc_torchrl.envs.scoop.ScoopConfig.
 task: scoop
 quality: small
+resolution: null          # simulation resolution factor (1 = 64^2 grid); null: the quality's. The field stays on the quality's grid (Fig. 9 transfer)
 target_balls: true
 n_bad: 6
 max_steps: 150

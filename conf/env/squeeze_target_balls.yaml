@@ -3,6 +3,7 @@
 # Options: fsc_torchrl.envs.squeeze.SqueezeConfig (the module docstring documents every choice).
 task: squeeze
 quality: small                # small: 64^2 grid (CPU training, tests); paper: 128^2
+resolution: null          # simulation resolution factor (1 = 64^2 grid); null: the quality's. The field stays on the quality's grid (Fig. 9 transfer)
 single_wall: false
 target_balls: true
 n_bad: 2                      # bad balls (of n_balls)

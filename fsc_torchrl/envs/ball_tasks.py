@@ -18,6 +18,7 @@ a task is made before the env that fixes its batch size. Before an env's first r
 are all good (and none is in the net).
 """
 
+import math
 from dataclasses import dataclass
 from typing import Dict, Mapping, Optional, Sequence
 
@@ -39,6 +40,22 @@ def quality_factor(quality: str) -> float:
     if quality not in QUALITIES:
         raise ValueError(f"unknown quality {quality!r}; valid: {sorted(QUALITIES)}")
     return QUALITIES[quality]
+
+
+def simulation_factor(quality: str, resolution: Optional[float]) -> float:
+    """The scene's resolution factor: ``resolution`` where set (1 = a 64^2 grid, 2 = the paper's
+    128^2, any factor the scene's integer counts allow), else the quality's.
+
+    Resolution transfer (paper Fig. 9): ``quality`` names the observation (the sampled velocity
+    field stays on the quality's grid, :meth:`BallTask.sample_res`) and ``resolution`` the
+    simulation, so a controller trained at one resolution reads the same field at every other."""
+    factor = quality_factor(quality)
+    if resolution is None:
+        return factor
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, float)) or not (
+            math.isfinite(resolution) and resolution > 0):
+        raise ValueError(f"resolution must be a positive number (1 = a 64^2 grid), got {resolution!r}")
+    return float(resolution)
 
 
 def check_n_bad(n_bad, n_balls: int) -> None:
@@ -141,6 +158,17 @@ class BallTask(FluidTask):
         self.n_balls = int(n_balls)
         self.n_bad = int(n_bad)
         self._bad = None  # [B, n_balls] bool, sized on first use
+        self._field_res = None  # the observation grid where it differs from the simulation's
+
+    def _observe_at_quality(self, quality: str, resolution: Optional[float]) -> None:
+        """With ``resolution`` set, sample the velocity field on the grid of ``quality`` (the
+        scene's ``with_quality``), whatever the simulation grid."""
+        if resolution is not None:
+            self._field_res = (self.scene.with_quality(quality_factor(quality)).res,) * self.scene.dim
+
+    @property
+    def sample_res(self) -> Optional[tuple]:
+        return self._field_res
 
     @property
     def target_balls(self) -> bool:
@@ -181,4 +209,4 @@ class BallTask(FluidTask):
 
 
 __all__ = ["BALL_VELOCITY_SCALE", "BallTask", "ObservationBlock", "ObservationLayout", "QUALITIES", "ball_blocks",
-           "ball_observation", "check_n_bad", "draw_bad_balls", "quality_factor"]
+           "ball_observation", "check_n_bad", "draw_bad_balls", "quality_factor", "simulation_factor"]

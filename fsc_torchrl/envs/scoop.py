@@ -41,7 +41,7 @@ import numpy as np
 from ..sim import ElasticMaterial, MPMSolver, SolverConfig
 from ..sim.scenes import ScoopScene
 from .ball_tasks import BallTask, ObservationBlock, ObservationLayout, ball_blocks, ball_observation, check_n_bad, \
-    quality_factor
+    simulation_factor
 from .base import TaskOutput
 
 TARGET_BALL_CENTERS = tuple((0.15 + 0.1 * k, 0.35) for k in range(8))  #: m, reference A.3
@@ -53,6 +53,9 @@ class ScoopConfig:
     """Scoop task parameters (units: the scene's unit-square world)."""
 
     quality: str = "small"  #: "paper" (128^2 grid, 24 000 fluid particles) or "small" (64^2)
+    #: simulation resolution factor (1 = 64^2 grid); None: the quality's. The field stays on the
+    #: quality's grid (resolution transfer, paper Fig. 9)
+    resolution: Optional[float] = None
     target_balls: bool = False  #: the scoop-target-balls variant
     n_bad: int = 6  #: bad balls of the target variant (of 8)
     max_steps: int = 150  #: episode length (steps of 8 ms)
@@ -70,7 +73,7 @@ class ScoopConfig:
     slab_speed: Optional[float] = None
 
     def __post_init__(self):
-        quality_factor(self.quality)
+        simulation_factor(self.quality, self.resolution)
         if self.target_balls:
             check_n_bad(self.n_bad, len(TARGET_BALL_CENTERS))
         if int(self.max_steps) != self.max_steps or self.max_steps < 1:
@@ -86,12 +89,14 @@ class ScoopTask(BallTask):
         self.config = config
         soft = None if config.rigid_balls else ElasticMaterial(
             density=config.ball_density, youngs_modulus=config.soft_ball_youngs_modulus, poisson_ratio=0.2)
-        scene = ScoopScene(quality=quality_factor(config.quality), ball_density=config.ball_density, soft_balls=soft,
+        scene = ScoopScene(quality=simulation_factor(config.quality, config.resolution), ball_density=config.ball_density,
+                           soft_balls=soft,
                            slab_speed=float(config.slab_speed))
         if config.target_balls:
             scene = replace(scene, ball_centers=TARGET_BALL_CENTERS)
         self.scene = scene
         super().__init__(n_balls=len(scene.ball_centers), n_bad=config.n_bad if config.target_balls else 0)
+        self._observe_at_quality(config.quality, config.resolution)
         self.max_steps = int(config.max_steps)
         self.metric_keys = ("balls_in_spoon",) + (("good_in_spoon", "bad_in_spoon", "success")
                                                   if config.target_balls else ())

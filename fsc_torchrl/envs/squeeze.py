@@ -89,7 +89,7 @@ import numpy as np
 from ..sim import MPMSolver, SolverConfig
 from ..sim.scenes import SqueezeScene
 from .ball_tasks import (BallTask, ObservationBlock, ObservationLayout, ball_blocks, ball_observation, check_n_bad,
-                         quality_factor)
+                         simulation_factor)
 from .base import TaskOutput
 
 
@@ -99,6 +99,9 @@ class SqueezeConfig:
     geometry is checked by the :class:`~fsc_torchrl.sim.scenes.SqueezeScene` it describes."""
 
     quality: str = "small"  #: "paper" (128^2 grid) or "small" (64^2)
+    #: simulation resolution factor (1 = 64^2 grid; the boundary layer of 3 x factor cells must be
+    #: whole); None: the quality's. The field stays on the quality's grid (resolution transfer)
+    resolution: Optional[float] = None
     single_wall: bool = False  #: the single-wall variant (no right wall)
     target_balls: bool = False  #: the target-balls variant (bad balls, c in the observation)
     n_balls: int = 5  #: balls in the tank
@@ -122,7 +125,7 @@ class SqueezeConfig:
     observe_in_net: bool = False  #: append the latched in-net flags to the observation
 
     def __post_init__(self):
-        quality_factor(self.quality)
+        simulation_factor(self.quality, self.resolution)
         if int(self.max_steps) != self.max_steps or self.max_steps < 1:
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
         for name in ("accel_scale", "max_speed"):  # checked here: the scene calls max_speed wall_max_speed
@@ -139,7 +142,7 @@ class SqueezeConfig:
     def scene(self) -> SqueezeScene:
         """The tank these parameters describe, at the config's quality."""
         return SqueezeScene(
-            quality=quality_factor(self.quality), single_wall=self.single_wall,
+            quality=simulation_factor(self.quality, self.resolution), single_wall=self.single_wall,
             left_wall_limits=self.left_wall_limits, right_wall_limits=self.right_wall_limits,
             wall_max_speed=self.max_speed, fluid_depth=self.fluid_depth, base_fluid_particles=self.base_fluid_particles,
             net_center=self.net_center, net_width=self.net_width, net_height=self.net_height,
@@ -154,6 +157,7 @@ class SqueezeTask(BallTask):
         self.config = config
         self.scene = config.scene()
         super().__init__(n_balls=self.scene.n_balls, n_bad=config.n_bad if config.target_balls else 0)
+        self._observe_at_quality(config.quality, config.resolution)
         self.max_steps = int(config.max_steps)
         self.metric_keys = ("balls_in_net",) + (("good_in_net", "bad_in_net") if config.target_balls else ())
         self.observation_layout = ObservationLayout(

@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_env
 from .evaluation import EvalResult, run_episodes
@@ -26,6 +26,8 @@ from .tables import columns_for, jsonable, markdown_table, paper_metrics
 POLICIES = ("trained", "pretrained", "heuristic", "random")
 AGENT_POLICIES = ("trained", "pretrained")  #: policies that are networks (value estimate, specs)
 RESULTS_JSON, RESULTS_MD, VIDEO_FILE = "results.json", "results.md", "rollout.gif"
+TRANSFER_JSON, TRANSFER_MD = "transfer.json", "transfer.md"
+BASE_GRID = 64  #: grid nodes per axis at resolution factor 1 (the 2D tasks)
 
 
 @dataclass
@@ -51,13 +53,29 @@ def _baseline_run_config(env_name: str) -> DictConfig:
                              "fedg": {"enabled": False}, "optim": {"gamma": 0.99}})
 
 
+def _env_options(run_cfg: DictConfig) -> set:
+    """The options of the run's env: its config's keys and, for a benchmark task, every field of
+    its family's config (a run saved before an option existed still takes it)."""
+    options = set(run_cfg.env)
+    if not is_gym_env(run_cfg.env):
+        import dataclasses
+
+        from ..envs.registry import TASK_FAMILIES
+
+        config_cls, _ = TASK_FAMILIES[run_cfg.env.task]
+        options |= {f.name for f in dataclasses.fields(config_cls)}
+    return options
+
+
 def _apply_env_overrides(run_cfg: DictConfig, env_overrides: dict) -> Optional[str]:
     """Set the non-quality env overrides on ``run_cfg.env``; return the quality override."""
     quality = env_overrides.pop("quality", None)
+    options = _env_options(run_cfg) if env_overrides else set()
     for key, value in env_overrides.items():
-        if key not in run_cfg.env:
-            raise ValueError(f"env {run_cfg.env_name!r} has no option {key!r}; options: {sorted(run_cfg.env)}")
-        run_cfg.env[key] = value
+        if key not in options:
+            raise ValueError(f"env {run_cfg.env_name!r} has no option {key!r}; options: {sorted(options)}")
+        with open_dict(run_cfg.env):
+            run_cfg.env[key] = value
     if quality is not None and not is_gym_env(run_cfg.env) and quality == run_cfg.env.quality:
         quality = None  # the training quality: nothing to transfer
     return quality
@@ -147,6 +165,41 @@ def evaluate(cfg: DictConfig, write: bool = True) -> dict:
         results["video"] = str(out_dir / VIDEO_FILE)
     setup.env.close(raise_if_closed=False)
     return results
+
+
+def evaluate_transfer(cfg: DictConfig) -> dict:
+    """Resolution transfer (paper Fig. 9): evaluate at every simulation resolution factor of
+    ``cfg.resolutions`` (``env.resolution``; the fluid field stays on the training quality's grid),
+    each into ``out_dir/resolution_<r>/``, then write ``transfer.json`` and ``transfer.md`` (the
+    task's paper columns per resolution) to ``out_dir``."""
+    resolutions = [float(r) for r in cfg.resolutions]
+    if not resolutions:
+        raise ValueError("resolutions is empty: list the simulation resolution factors to evaluate at, e.g. [1, 2, 3, 4]")
+    rows, per_resolution = [], {}
+    for r in resolutions:
+        sub = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))
+        sub.env.resolution = r
+        sub.resolutions = None
+        sub.out_dir = str(Path(cfg.out_dir) / f"resolution_{r:g}")
+        results = evaluate(sub)
+        label = f"{round(BASE_GRID * r)}² (×{r:g})"
+        rows.append((label, results["paper_metrics"]))
+        per_resolution[f"{r:g}"] = {"grid": round(BASE_GRID * r), "episodes": results["episodes"],
+                                    "paper_metrics": results["paper_metrics"], "return": results["return"],
+                                    "metrics": results["metrics"]}
+    first = results
+    transfer = {"env": first["env"], "label": first["label"], "checkpoint": first["checkpoint"],
+                "training_quality": first["training_quality"], "episodes": first["episodes"],
+                "resolutions": per_resolution}
+    out_dir = Path(cfg.out_dir)
+    with open(out_dir / TRANSFER_JSON, "w") as fh:
+        json.dump(jsonable(transfer), fh, indent=2)
+    lines = [f"# {first['env']}: {first['label']} at other simulation resolutions (paper Fig. 9)", "",
+             f"Trained at quality {first['training_quality']}; the fluid field observed on that quality's grid at every "
+             f"resolution. {first['episodes']} episodes per resolution without exploration noise; mean ± std over episodes.",
+             "", markdown_table(rows)]
+    (out_dir / TRANSFER_MD).write_text("\n".join(lines))
+    return transfer
 
 
 def _stat(values: np.ndarray) -> dict:
