@@ -305,3 +305,18 @@ def test_unknown_options_list_the_valid_ones():
         make_task("music_single", tempo=2)
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['script'\] for env 'transport_x'; valid: .*'variant'"):
         make_task("transport_x", script="scale")
+
+
+def test_a_partial_reset_redraws_only_that_envs_script_and_target():
+    task = make_task("music_single")
+    solver = FakeSolver([[(0.6, 0.55, 0.32)], [(0.7, 0.55, 0.32)]])
+    _reset(task, solver, seed=0)
+    before = task.scripts()
+    task.on_reset(solver, np.array([1]), [np.random.default_rng(99)])
+    after = task.scripts()
+    assert after[0] is before[0] and not np.array_equal(after[1].times[0], before[1].times[0])
+    transport = make_task("transport_x")
+    _reset(transport, solver, seed=0)
+    kept = transport.targets[0].copy()
+    transport.on_reset(solver, np.array([1]), [np.random.default_rng(99)])
+    np.testing.assert_array_equal(transport.targets[0], kept)
