@@ -56,7 +56,7 @@ def test_make_heuristic_lists_the_heuristics_for_a_task_without_one():
     class Unscripted:  # a FluidTask's default
         heuristic_name = None
 
-    with pytest.raises(ValueError, match=r"no heuristic for task Unscripted \(heuristic_name=None\); have: \['balance', 'scoop'"):
+    with pytest.raises(ValueError, match=r"no heuristic for task Unscripted \(heuristic_name=None\); have: \['balance', 'music', 'scoop', 'scoop_target', 'squeeze', 'transport'\]"):
         make_heuristic(SimpleNamespace(task=Unscripted()))
 
 
