@@ -80,7 +80,8 @@ def test_every_env_and_algo_composes_and_builds(env, algo):
     if on_policy:
         rows = on_policy_rows(algorithm, specs.observation_dim, num_rows=64)
     else:
-        rows = random_rows(cfg, specs.observation_dim, specs.action_spec, algorithm.num_steps, num_rows=64)
+        rows = random_rows(cfg, specs.observation_dim, specs.action_spec, algorithm.num_steps, num_rows=64,
+                           following_root_keys=algorithm.following_root_keys)
     scalars = algorithm.update(rows[: min(32, len(rows))])
     assert scalars and all(torch.isfinite(torch.tensor(v)) for v in scalars.values()), scalars
     changed = {k for k, v in algorithm.loss.state_dict().items() if k in before and not torch.equal(v, before[k])}
@@ -234,23 +235,25 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
 
 @pytest.mark.parametrize("algo, extra", [
     ("td3", ["exploration=ou"]), ("sd3", ["exploration=white"]), ("n_step_sd3", ["replay.storage=disk"]),
-    ("2sd3", []), ("sac", []), ("ppo", ["algo.epochs=2"]), ("ppo_tdlambda", ["algo.epochs=2"]),
+    ("2sd3", []), ("sac", []), ("sac_retrace", []), ("ppo", ["algo.epochs=2"]), ("ppo_tdlambda", ["algo.epochs=2"]),
     ("trpo", ["algo.critic_epochs=2"]),
 ])
 def test_other_algos_noises_and_storages_train(tmp_path, algo, extra):
     from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
 
     from fsc_torchrl.modules import PinkNoiseModule
-    from fsc_torchrl.objectives import FastClipPPOLoss, FastSACLoss, FastTD3Loss, SD3Loss, TRPOLoss, TwoStepSD3Loss
+    from fsc_torchrl.objectives import (FastClipPPOLoss, FastSACLoss, FastTD3Loss, SACRetraceLoss, SD3Loss, TRPOLoss,
+                                        TwoStepSD3Loss)
 
     run_dir = tmp_path / algo
     trainer = Trainer(tiny(run_dir, f"algo={algo}", "collector.total_frames=400", *extra))
     # the overrides took effect (an ignored one would still train to a finite return)
     loss_class = {"td3": FastTD3Loss, "sd3": SD3Loss, "n_step_sd3": TwoStepSD3Loss, "2sd3": TwoStepSD3Loss,
-                  "sac": FastSACLoss, "ppo": FastClipPPOLoss, "ppo_tdlambda": FastClipPPOLoss, "trpo": TRPOLoss}[algo]
+                  "sac": FastSACLoss, "sac_retrace": SACRetraceLoss, "ppo": FastClipPPOLoss,
+                  "ppo_tdlambda": FastClipPPOLoss, "trpo": TRPOLoss}[algo]
     assert type(trainer.algorithm.loss) is loss_class
-    assert trainer.algorithm.num_steps == {"td3": 1, "sd3": 1, "n_step_sd3": 3, "2sd3": 2, "sac": 1, "ppo": 0,
-                                           "ppo_tdlambda": 0, "trpo": 0}[algo]
+    assert trainer.algorithm.num_steps == {"td3": 1, "sd3": 1, "n_step_sd3": 3, "2sd3": 2, "sac": 1, "sac_retrace": 4,
+                                           "ppo": 0, "ppo_tdlambda": 0, "trpo": 0}[algo]
     noise_class = {"td3": OrnsteinUhlenbeckProcessModule, "sd3": AdditiveGaussianModule,
                    "n_step_sd3": PinkNoiseModule, "2sd3": PinkNoiseModule}.get(algo)
     assert (trainer.noise is None) if noise_class is None else isinstance(trainer.noise, noise_class)

@@ -12,6 +12,8 @@ algo               loss                                             replay rows
 ``2sd3``           ``TwoStepSD3Loss(num_steps=2, operator="nstep")`` 2-step
 ``sac``            :class:`~fsc_torchrl.objectives.FastSACLoss`      1-step
                    (TorchRL's SACLoss, lean forward; TanhNormal)
+``sac_retrace``    :class:`~fsc_torchrl.objectives.SACRetraceLoss`   n-step, with the behaviour
+                   (SAC, Retrace(lambda) critic targets)            log-probabilities
 ``ppo``            ``torchrl.objectives.ClipPPOLoss`` + ``GAE``      none (on-policy)
 ``ppo_tdlambda``   ClipPPOLoss + TorchRL's ``TDLambdaEstimator``     none (on-policy)
 ``trpo``           :class:`~fsc_torchrl.objectives.TRPOLoss` + GAE   none (on-policy)
@@ -31,8 +33,9 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE, TDLambdaEstimator
 
-from ..objectives import (FastClipPPOLoss, FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SD3Loss, TRPOLoss, TwinActorPolicy,
-                          TwoStepSD3Loss)
+from ..data.multistep import TRANSITION_VALID_KEY, next_level_key
+from ..objectives import (FastClipPPOLoss, FastSACLoss, FastTD3Loss, ForeachSoftUpdate, SACRetraceLoss, SD3Loss, TRPOLoss,
+                          TwinActorPolicy, TwoStepSD3Loss)
 from .allocator import keep_freed_memory_for_reuse
 from .config import ALGOS, DETERMINISTIC, ON_POLICY, STOCHASTIC
 from .environment import EnvSpecs
@@ -67,6 +70,8 @@ class Algorithm:
         loss: the TorchRL loss module (holds every trained and target parameter).
         policy: the acting policy without exploration noise (the trained actor(s)).
         num_steps: levels per replay row (``NStepTransitionBuilder(num_steps)``; 0: no replay).
+        following_root_keys: root entries of the following steps each row carries (the builder's
+            ``following_root_keys``; sac_retrace adds the behaviour log-probability).
         num_updates: gradient updates done (actor delays count from it).
         reward_scale: rewards are multiplied by it before the losses see them (``optim.reward_scale``);
             :meth:`q_value` divides it out again, so value estimates stay in the env's units.
@@ -78,6 +83,7 @@ class Algorithm:
     policy: TensorDictModuleBase
     num_steps: int
     optimizers: Dict[str, torch.optim.Optimizer]
+    following_root_keys: tuple = ("action",)
 
     def __init__(self) -> None:
         self.num_updates = 0
@@ -208,6 +214,66 @@ class SoftActorCritic(ReplayAlgorithm):
         self.num_updates += 1
         return {"loss/qvalue": out["loss_qvalue"].item(), "loss/actor": out["loss_actor"].item(),
                 "loss/alpha": out["loss_alpha"].item(), "alpha": out["alpha"].item(), "entropy": out["entropy"].item()}
+
+
+#: where the collection policy writes the log-probability of its action (the behaviour policy's)
+ACTION_LOG_PROB = "action_log_prob"
+BEHAVIOUR_LOG_PROB = "behaviour_log_prob"
+
+
+def rows_to_sequences(rows: TensorDictBase, length: int, log_prob_key: str = ACTION_LOG_PROB) -> tuple:
+    """``(sequences [N, length], valid [N, length])`` from ``length``-level replay rows
+    (:class:`~fsc_torchrl.data.NStepTransitionBuilder` with ``following_root_keys`` holding the
+    action and ``log_prob_key``): step ``k`` is level ``k``'s state, action and behaviour
+    log-probability with level ``k + 1``'s reward, flags and next state; ``valid`` is level
+    ``k + 1``'s ``transition_valid`` (invalid steps lie after an episode end, zero-filled)."""
+    from tensordict import TensorDict
+
+    steps, valid = [], []
+    for k in range(length):
+        src = rows if k == 0 else rows.get(next_level_key(k))
+        nxt = rows.get(next_level_key(k + 1))
+        if log_prob_key not in src.keys():
+            raise ValueError(f"replay rows lack {log_prob_key!r} at level {k}: sac_retrace needs the behaviour "
+                             f"policy's log-probabilities in its rows (collected with the stochastic policy)")
+        steps.append(TensorDict({
+            "observation": src.get("observation"), "action": src.get("action"),
+            BEHAVIOUR_LOG_PROB: src.get(log_prob_key).reshape(rows.batch_size),
+            "next": {key: nxt.get(key) for key in ("observation", "reward", "done", "terminated")},
+        }, rows.batch_size))
+        valid.append(nxt.get(TRANSITION_VALID_KEY).reshape(rows.batch_size))
+    return torch.stack(steps, dim=1), torch.stack(valid, dim=1)
+
+
+class SoftActorCriticRetrace(SoftActorCritic):
+    """SAC whose critics regress to Retrace(lambda) targets (:class:`~fsc_torchrl.objectives.SACRetraceLoss`)
+    over the ``num_steps`` consecutive transitions of each replay row; the rows carry the
+    behaviour policy's log-probability of every action (``following_root_keys``). Invalid steps
+    (after an episode end) are masked out of the three losses."""
+
+    def __init__(self, loss: SACRetraceLoss, policy, *, sequence_length: int, **kwargs):
+        super().__init__(loss, policy, **kwargs)
+        self.name, self.num_steps = "sac_retrace", int(sequence_length)
+        self.following_root_keys = ("action", ACTION_LOG_PROB)
+
+    def update(self, batch: TensorDictBase) -> Dict[str, float]:
+        sequences, valid = rows_to_sequences(self.scaled_rewards(batch), self.num_steps)
+        out = self.loss(sequences)
+        weight = valid.to(torch.float32)
+        masked = lambda x: (x.reshape(weight.shape) * weight).sum() / weight.sum().clamp_min(1.0)
+        losses = {k: masked(out[k]) for k in ("loss_actor", "loss_qvalue", "loss_alpha")}
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        sum(losses.values()).backward()
+        for opt in self.optimizers.values():
+            if self.max_grad_norm is not None:
+                torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], self.max_grad_norm)
+            opt.step()
+        self.target_updater.step()
+        self.num_updates += 1
+        # reduction="none" leaves alpha and the entropy out of SACLoss's output
+        return {"loss/qvalue": losses["loss_qvalue"].item(), "loss/actor": losses["loss_actor"].item(),
+                "loss/alpha": losses["loss_alpha"].item(), "alpha": float(self.loss._alpha)}
 
 
 class ProximalPolicyOptimization(Algorithm):
@@ -376,6 +442,8 @@ def _deterministic(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorit
 
 def _sac(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
     algo, net, optim = cfg.algo, cfg.network, cfg.optim
+    if algo.name == "sac_retrace":
+        return _sac_retrace(cfg, specs)
     actor = make_stochastic_actor(specs.observation_dim, specs.action_spec, net)
     critic = make_qvalue(specs.observation_dim, specs.action_spec, net)
     loss = FastSACLoss(actor, critic, num_qvalue_nets=2, loss_function=algo.loss_function, alpha_init=algo.alpha_init,
@@ -383,6 +451,20 @@ def _sac(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
     loss.make_value_estimator(gamma=optim.gamma)
     return SoftActorCritic(loss, actor, lr_actor=optim.lr_actor, lr_critic=optim.lr_critic, lr_alpha=algo.lr_alpha,
                            tau=optim.tau, max_grad_norm=optim.max_grad_norm)
+
+
+def _sac_retrace(cfg: DictConfig, specs: EnvSpecs) -> Algorithm:
+    algo, net, optim = cfg.algo, cfg.network, cfg.optim
+    # the collection policy writes its log-probability: Retrace's importance weights need it
+    actor = make_stochastic_actor(specs.observation_dim, specs.action_spec, net, return_log_prob=True)
+    critic = make_qvalue(specs.observation_dim, specs.action_spec, net)
+    loss = SACRetraceLoss(actor, critic, lmbda=algo.retrace_lambda, truncation=algo.truncation, num_qvalue_nets=2,
+                          loss_function=algo.loss_function, alpha_init=algo.alpha_init, fixed_alpha=algo.fixed_alpha,
+                          target_entropy=algo.target_entropy, action_spec=specs.action_spec, reduction="none")
+    loss.make_value_estimator(gamma=optim.gamma)
+    return SoftActorCriticRetrace(loss, actor, sequence_length=algo.num_steps, lr_actor=optim.lr_actor,
+                                  lr_critic=optim.lr_critic, lr_alpha=algo.lr_alpha, tau=optim.tau,
+                                  max_grad_norm=optim.max_grad_norm)
 
 
 def _ppo(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:

@@ -15,7 +15,7 @@ from typing import Iterable, Optional, Sequence
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 #: every algo of conf/algo/
-ALGOS = ("td3", "sd3", "two_step_sd3", "n_step_sd3", "2sd3", "sac", "ppo", "ppo_tdlambda", "trpo")
+ALGOS = ("td3", "sd3", "two_step_sd3", "n_step_sd3", "2sd3", "sac", "sac_retrace", "ppo", "ppo_tdlambda", "trpo")
 #: algo families: how an algo acts and learns
 DETERMINISTIC, STOCHASTIC, ON_POLICY = "deterministic", "stochastic", "on_policy"
 #: fedg.baseline: the reward baselines of Fig. 13 (None: the task reward, with or without FEDG)

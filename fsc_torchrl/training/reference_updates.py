@@ -397,6 +397,8 @@ class PPOReference(ReferenceUpdate):
 
 def make_reference_update(algorithm: Algorithm) -> ReferenceUpdate:
     """The plain-PyTorch update of ``algorithm``, starting from its current weights."""
+    if algorithm.name in ("sac_retrace", "trpo"):
+        raise ValueError(f"no plain-PyTorch reference for algo {algorithm.name!r}")
     if isinstance(algorithm, DeterministicActorCritic):
         return DeterministicReference(algorithm)
     if isinstance(algorithm, SoftActorCritic):

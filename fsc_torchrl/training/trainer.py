@@ -207,7 +207,8 @@ class Trainer:
             for name in (TASK_BUFFER, GUIDE_BUFFER):
                 shutil.rmtree(scratch / name, ignore_errors=True)
         self.buffers[TASK_BUFFER] = make_replay_buffer(cfg.replay, device=cfg.device, scratch_dir=scratch / TASK_BUFFER)
-        self.builder = NStepTransitionBuilder(self.algorithm.num_steps)
+        self.builder = NStepTransitionBuilder(self.algorithm.num_steps,
+                                              following_root_keys=self.algorithm.following_root_keys)
         if cfg.fedg.enabled:
             self.buffers[GUIDE_BUFFER] = make_replay_buffer(cfg.replay, device=cfg.device, scratch_dir=scratch / GUIDE_BUFFER)
             self.router = FEDGRouter(subgoal_atol=self.specs.fedg_subgoal_atol(cfg.fedg),

@@ -82,9 +82,11 @@ def _random_episode_ends(g: torch.Generator, num_rows: int):
 
 
 def random_rows(cfg: DictConfig, observation_dim: int, action_spec, num_steps: int, *, seed: int = 0,
-                num_rows: int = POOL_ROWS) -> TensorDictBase:
+                num_rows: int = POOL_ROWS, following_root_keys: Sequence = ("action",)) -> TensorDictBase:
     """``[N]`` replay rows of random data, as :class:`NStepTransitionBuilder` builds them from a
-    ``[POOL_ENVS, T]`` collector batch with random terminations and periodic truncations."""
+    ``[POOL_ENVS, T]`` collector batch with random terminations and periodic truncations; every
+    following root key but the action (sac_retrace's behaviour log-probability) gets random
+    negative values."""
     g = torch.Generator().manual_seed(seed)
     low, high = action_spec.space.low, action_spec.space.high
     shape, terminated, truncated = _random_episode_ends(g, num_rows)
@@ -100,7 +102,10 @@ def random_rows(cfg: DictConfig, observation_dim: int, action_spec, num_steps: i
                  "reward": torch.randn(*shape, 1, generator=g),
                  "done": done, "terminated": terminated, "truncated": truncated},
     }, list(shape))
-    builder = NStepTransitionBuilder(max(num_steps, 1))
+    for key in following_root_keys:
+        if key != "action":
+            batch.set(key, -torch.rand(*shape, generator=g) * 3.0)
+    builder = NStepTransitionBuilder(max(num_steps, 1), following_root_keys=tuple(following_root_keys))
     rows = [builder(batch)]
     tail = builder.flush()
     if tail is not None:
