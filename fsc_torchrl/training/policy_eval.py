@@ -197,7 +197,7 @@ def evaluate_transfer(cfg: DictConfig) -> dict:
     lines = [f"# {first['env']}: {first['label']} at other simulation resolutions (paper Fig. 9)", "",
              f"Trained at quality {first['training_quality']}; the fluid field observed on that quality's grid at every "
              f"resolution. {first['episodes']} episodes per resolution without exploration noise; mean ± std over episodes.",
-             "", markdown_table(rows)]
+             "", markdown_table(rows, first_column="Simulation grid")]
     (out_dir / TRANSFER_MD).write_text("\n".join(lines))
     return transfer
 
