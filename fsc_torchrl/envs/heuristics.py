@@ -294,10 +294,8 @@ class BalanceHeuristic:
 
 class TransportHeuristic(BalanceHeuristic):
     """Transport: the balance heuristic aimed at the current target p*: the spout stays under
-    the ball offset away from the target (``k_position``), so the jet pushes the ball towards it."""
-
-    def __init__(self, env: FluidSolidEnv, k_position: float = 0.3, max_offset: float = 0.06, **gains):
-        super().__init__(env, k_position=k_position, max_offset=max_offset, **gains)
+    the ball offset away from the target (``k_position``), so the jet pushes the ball towards it
+    (the balance gains, untuned for transport)."""
 
     def actions(self) -> np.ndarray:
         task = self.task
