@@ -199,10 +199,9 @@ class SoftActorCritic(ReplayAlgorithm):
             self.optimizers["alpha"] = adam([loss.log_alpha], lr=lr_alpha)
         self.target_updater = ForeachSoftUpdate(loss, tau=tau)
 
-    def update(self, batch: TensorDictBase) -> Dict[str, float]:
-        out = self.loss(self.scaled_rewards(batch))
-        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-        # the actor loss reads detached critic parameters: one backward trains each part once
+    def _optimise(self, total: torch.Tensor) -> None:
+        """One backward of the summed losses (the actor loss reads detached critic parameters, so
+        each part is trained once), clipped steps of every optimiser, the soft target update."""
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
         total.backward()
@@ -212,6 +211,10 @@ class SoftActorCritic(ReplayAlgorithm):
             opt.step()
         self.target_updater.step()
         self.num_updates += 1
+
+    def update(self, batch: TensorDictBase) -> Dict[str, float]:
+        out = self.loss(self.scaled_rewards(batch))
+        self._optimise(out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"])
         return {"loss/qvalue": out["loss_qvalue"].item(), "loss/actor": out["loss_actor"].item(),
                 "loss/alpha": out["loss_alpha"].item(), "alpha": out["alpha"].item(), "entropy": out["entropy"].item()}
 
@@ -262,15 +265,7 @@ class SoftActorCriticRetrace(SoftActorCritic):
         weight = valid.to(torch.float32)
         masked = lambda x: (x.reshape(weight.shape) * weight).sum() / weight.sum().clamp_min(1.0)
         losses = {k: masked(out[k]) for k in ("loss_actor", "loss_qvalue", "loss_alpha")}
-        for opt in self.optimizers.values():
-            opt.zero_grad(set_to_none=True)
-        sum(losses.values()).backward()
-        for opt in self.optimizers.values():
-            if self.max_grad_norm is not None:
-                torch.nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], self.max_grad_norm)
-            opt.step()
-        self.target_updater.step()
-        self.num_updates += 1
+        self._optimise(sum(losses.values()))
         # reduction="none" leaves alpha and the entropy out of SACLoss's output
         return {"loss/qvalue": losses["loss_qvalue"].item(), "loss/actor": losses["loss_actor"].item(),
                 "loss/alpha": losses["loss_alpha"].item(), "alpha": float(self.loss._alpha)}
