@@ -2,6 +2,9 @@
 
 import os
 
+import pytest
+import torch
+
 from fsc_torchrl.sim import init_taichi
 
 
@@ -11,3 +14,13 @@ def pytest_configure(config):
     # sharing the cores: one Taichi thread each.
     threads = 1 if os.environ.get("PYTEST_XDIST_WORKER") else None
     init_taichi("cpu", threads=threads, fast_compile=True)
+
+
+@pytest.fixture
+def one_torch_thread():
+    """One torch thread for the test (the two cores are shared with the other worker), restored
+    after; a test module takes it with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

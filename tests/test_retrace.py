@@ -18,13 +18,7 @@ from fsc_torchrl.objectives.retrace import SACRetraceLoss, retrace_targets
 from fsc_torchrl.training.networks import make_qvalue, make_stochastic_actor
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # the machine is shared with training runs: do not oversubscribe it
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def t64(rows):

@@ -16,7 +16,7 @@ from torchrl.objectives.value import GAE
 from fsc_torchrl.objectives.trpo import conjugate_gradient, TRPOLoss
 from fsc_torchrl.training.networks import make_state_value, make_stochastic_actor
 
-torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 OBS, ACT, N = 3, 2, 256
 NET = OmegaConf.create({"hidden": [16], "activation": "tanh"})

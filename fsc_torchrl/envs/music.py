@@ -271,7 +271,8 @@ class MusicTask(SpoutTask):
         under = np.abs(p[..., 0] - key_x) < 0.5 * self.key_width
         near = has_note & (np.abs(note_t - steps[:, None]) < cfg.guide_window)
         in_subgoal = np.all(under & near, axis=1)
-        goal = np.stack([key_x, np.full_like(key_x, cfg.guide_height), np.full_like(key_x, cfg.spawn[0][2])], axis=2)
+        depth = np.broadcast_to([c[2] for c in cfg.spawn[:n]], key_x.shape)  # each ball's own spawn z
+        goal = np.stack([key_x, np.full_like(key_x, cfg.guide_height), depth], axis=2)
         w1, w2, w3 = cfg.guide_weights
         guide = (w1 * np.exp(-cfg.position_sharpness * np.sum((goal - p) ** 2, axis=2))
                  + w2 * np.exp(-cfg.velocity_sharpness * np.sum(v**2, axis=2))).sum(axis=1) + w3 * in_subgoal

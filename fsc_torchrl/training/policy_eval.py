@@ -187,16 +187,16 @@ def evaluate_transfer(cfg: DictConfig) -> dict:
         per_resolution[f"{r:g}"] = {"grid": round(BASE_GRID * r), "episodes": results["episodes"],
                                     "paper_metrics": results["paper_metrics"], "return": results["return"],
                                     "metrics": results["metrics"]}
-    first = results
-    transfer = {"env": first["env"], "label": first["label"], "checkpoint": first["checkpoint"],
-                "training_quality": first["training_quality"], "episodes": first["episodes"],
+    # the run's fields are the same in every resolution's results: read them from the last
+    transfer = {"env": results["env"], "label": results["label"], "checkpoint": results["checkpoint"],
+                "training_quality": results["training_quality"], "episodes": results["episodes"],
                 "resolutions": per_resolution}
     out_dir = Path(cfg.out_dir)
     with open(out_dir / TRANSFER_JSON, "w") as fh:
         json.dump(jsonable(transfer), fh, indent=2)
-    lines = [f"# {first['env']}: {first['label']} at other simulation resolutions (paper Fig. 9)", "",
-             f"Trained at quality {first['training_quality']}; the fluid field observed on that quality's grid at every "
-             f"resolution. {first['episodes']} episodes per resolution without exploration noise; mean ± std over episodes.",
+    lines = [f"# {results['env']}: {results['label']} at other simulation resolutions (paper Fig. 9)", "",
+             f"Trained at quality {results['training_quality']}; the fluid field observed on that quality's grid at every "
+             f"resolution. {results['episodes']} episodes per resolution without exploration noise; mean ± std over episodes.",
              "", markdown_table(rows, first_column="Simulation grid")]
     (out_dir / TRANSFER_MD).write_text("\n".join(lines))
     return transfer
