@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
@@ -166,7 +167,7 @@ def test_wandb_offline_run_holds_the_runs_scalars(tmp_path, monkeypatch):
     config and the logged scalars in it."""
     monkeypatch.setenv("WANDB_SILENT", "true")
     run_dir = tmp_path / "run"
-    summary = train(tiny(run_dir, "algo=td3", "logger=wandb", "collector.total_frames=400"))
+    summary = train(tiny(run_dir, "algo=td3", "logger=wandb", "collector.total_frames=400", "plot=true"))
     runs = list((run_dir / "wandb").glob("offline-run-*"))
     assert len(runs) == 1, list((run_dir / "wandb").iterdir())
     records = list(runs[0].glob("run-*.wandb"))
@@ -175,6 +176,35 @@ def test_wandb_offline_run_holds_the_runs_scalars(tmp_path, monkeypatch):
     for key in (b"eval/return", b"loss/qvalue", b"td3", b"utd_ratio"):
         assert key in data, key
     assert summary["frames"] == 400
+    # the end of the run as media (logger.media): the learning curve and the evaluation table
+    media = runs[0] / "files" / "media"
+    assert list((media / "images").glob("learning_curve_*.png")), list(media.rglob("*"))
+    tables = list((media / "table").glob("evaluation_*.table.json"))
+    assert tables and "Reward" in tables[0].read_text()
+
+
+def test_wandb_media_holds_images_tables_and_videos(tmp_path, monkeypatch):
+    """RunLogger.log_media puts an image, a table and a GIF into an offline W&B run."""
+    import imageio.v2 as imageio
+    import matplotlib.pyplot as plt
+
+    from fsc_torchrl.training.loggers import RunLogger
+
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    plt.imsave(tmp_path / "curve.png", np.random.default_rng(0).random((8, 8, 3)))
+    imageio.mimsave(tmp_path / "roll.gif", [np.full((16, 16, 3), 40 * k, np.uint8) for k in range(4)], duration=0.1)
+    logger = RunLogger(OmegaConf.create({"backend": "wandb", "mode": "offline", "project": "t", "entity": None}),
+                       tmp_path / "run", "media_test")
+    assert logger.takes_video
+    logger.log({"x": 1.0}, step=5)
+    logger.log_media(5, images={"curve": tmp_path / "curve.png"}, tables={"tab": (["a", "b"], [[1, 2.5]])},
+                     videos={"rollout": tmp_path / "roll.gif"})
+    logger.close()
+    media = next((tmp_path / "run" / "wandb").glob("offline-run-*")) / "files" / "media"
+    assert list((media / "images").glob("curve_*.png"))
+    assert list((media / "videos").glob("rollout_*.gif"))
+    table = json.loads(next((media / "table").glob("tab_*.table.json")).read_text())
+    assert table["columns"] == ["a", "b"] and table["data"] == [[1, 2.5]]
 
 
 def test_features_need_a_fluid_env(tmp_path):
@@ -658,7 +688,9 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
         train(tiny(run_dir, "algo=td3", "collector.total_frames=200", f"seed={seed}"))
         (run_dir / "evaluation").mkdir()
         returns = [1.0, 3.0] if seed == 0 else [5.0, 7.0]
-        (run_dir / "evaluation" / "results.json").write_text(json.dumps({"per_episode": {"return": returns}}))
+        paper = {"Reward": {"mean": sum(returns) / 2, "std": 1.0}}  # each seed's episodes: mean ± 1
+        (run_dir / "evaluation" / "results.json").write_text(json.dumps({"per_episode": {"return": returns},
+                                                                         "paper_metrics": paper}))
         runs.append(run_dir)
     monkeypatch.setattr(comparison, "load_baselines",
                         lambda env, quality: {"random": {"mean": -1.0, "std": 2.0, "se": 0.5, "episodes": 16}})
@@ -666,6 +698,10 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
     pooled = report["table"]["pendulum"]["td3"]["columns"][comparison.POOLED]
     assert pooled["mean"] == pytest.approx(4.0) and pooled["episodes"] == 4
     assert pooled["std"] == pytest.approx(torch.tensor([1.0, 3.0, 5.0, 7.0]).std(unbiased=False).item() / 2)
+    # mean ± std over seeds and episodes (the paper's protocol) from each seed's mean and std
+    every = report["table"]["pendulum"]["td3"]["columns"][comparison.ALL_EPISODES.format(column="Reward")]
+    assert every["mean"] == pytest.approx(4.0)
+    assert every["std"] == pytest.approx(torch.tensor([1.0, 3.0, 5.0, 7.0]).std(unbiased=False).item())
     text = (tmp_path / "report" / "comparison.md").read_text()
     assert "| random (16 episodes) |" in text and "-1.00 ± 0.50" in text.replace("−", "-")
 

@@ -26,11 +26,19 @@ class LoadedAgent:
 
 def load_agent(checkpoint, *, specs: Optional[EnvSpecs] = None, device: str = "cpu") -> LoadedAgent:
     """Rebuild the networks of the run that wrote ``checkpoint`` (a run dir, a checkpoint folder
-    or its state.pt) and load their trained weights.
+    or its state.pt) and load their trained weights. A controller file, or a directory without
+    checkpoints that holds one as ``controller.pt`` (a kept run of a result set), loads that.
 
     ``specs``: the specs of the env the agent will act in (default: the training env's, from its
     config); a different observation size raises a ValueError.
     """
+    from .checkpoint import list_checkpoints
+    from .controllers import CONTROLLER_FILE, is_controller_file, load_controller_file
+
+    given = Path(checkpoint)
+    controller = given / CONTROLLER_FILE if given.is_dir() and not list_checkpoints(given) else given
+    if is_controller_file(controller):
+        return load_controller_file(controller, device, specs=specs)
     path = resolve_checkpoint(checkpoint)
     state = load_checkpoint(path, map_location=device)
     cfg = OmegaConf.create(state["config"])

@@ -24,7 +24,7 @@ from omegaconf import OmegaConf
 from .baselines import load_baselines
 from .config import CONFIG_FILE, SUMMARY_FILE
 from .plots import EVAL_RETURN, plot_convergence
-from .tables import columns_for, jsonable, markdown_table
+from .tables import columns_for, jsonable, markdown_table, pooled
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +33,7 @@ DEFAULT_GROUP_BY = ("algo.name", "exploration.kind", "features.kind", "fedg.enab
 #: a run's evaluation on many episodes (recipes/evaluate.py ... out_dir=<run_dir>/evaluation)
 EVALUATION_RESULTS = Path("evaluation") / "results.json"
 POOLED = "Return, pooled episodes (mean ± s.e.)"
+ALL_EPISODES = "{column}, all episodes (mean ± std)"
 
 
 @dataclass
@@ -44,6 +45,7 @@ class Run:
     summary: dict
     quality: str | None = None
     evaluation: dict | None = None  #: recipes/evaluate.py's results.json of the run, if any
+    eval_episodes: int | None = None  #: episodes of each evaluation during training (a curve's point)
 
 
 def expand_runs(patterns: Iterable[str]) -> List[Path]:
@@ -89,6 +91,7 @@ def load_runs(run_dirs: Sequence[Path], group_by: Sequence[str] = DEFAULT_GROUP_
         evaluation = path / EVALUATION_RESULTS
         runs.append(Run(path, cfg.env_name, _method_label(values, varying), int(cfg.seed), summary,
                         quality=OmegaConf.select(cfg, "env.quality"),
+                        eval_episodes=OmegaConf.select(cfg, "eval.episodes"),
                         evaluation=json.loads(evaluation.read_text()) if evaluation.is_file() else None))
     return runs
 
@@ -123,6 +126,11 @@ def comparison(runs: Sequence[Run]) -> Dict[str, Dict[str, dict]]:
             evaluated = [r for r in entry["runs"] if r.evaluation]
             if evaluated:
                 columns[POOLED] = _pooled([x for r in evaluated for x in r.evaluation["per_episode"]["return"]])
+                for column, _ in columns_for(env):  # the paper's protocol: every episode of every seed
+                    stats = [r.evaluation.get("paper_metrics", {}).get(column, {}) for r in evaluated]
+                    columns[ALL_EPISODES.format(column=column)] = pooled(
+                        [(st.get("mean"), st.get("std"), len(r.evaluation["per_episode"]["return"]))
+                         for st, r in zip(stats, evaluated)])
             out[env][method] = {
                 "seeds": sorted(r.seed for r in entry["runs"]),
                 "frames": sorted({r.summary.get("frames") for r in done}),
@@ -139,14 +147,19 @@ def write_report(runs: Sequence[Run], out_dir, metric: str = EVAL_RETURN) -> dic
     table = comparison(runs)
     lines = ["# Comparison of training runs", "",
              "Mean ± std over seeds of each method's final deterministic evaluation "
-             "(paper columns: the mean over evaluation episodes of each seed).", ""]
+             "(paper columns: the mean over evaluation episodes of each seed); the 'all episodes' columns "
+             "pool every episode of every seed's evaluation (mean ± std over seeds and episodes, the paper's "
+             "protocol). Each row names its seeds; the note under each table the episodes per seed.", ""]
     plots, baselines = {}, {}
     for env, methods in table.items():
         quality = next((r.quality for r in runs if r.env == env), None)
         baselines[env] = load_baselines(env, quality)
         groups = {method: entry["run_dirs"] for method, entry in methods.items()}
+        points = sorted({r.eval_episodes for r in runs if r.env == env and r.eval_episodes})
         png = plot_convergence(groups, out_dir / f"convergence_{env}.png", name=metric, title=env,
-                               baselines=baselines[env] if metric == EVAL_RETURN else None)
+                               baselines=baselines[env] if metric == EVAL_RETURN else None,
+                               note=f"mean ± std over seeds; a point: {'/'.join(map(str, points)) or '?'} "
+                                    f"evaluation episodes per seed")
         plots[env] = str(png)
         rows = [(f"{method} (seeds {','.join(map(str, entry['seeds']))})", entry["columns"]) for method, entry in methods.items()]
         for name, entry in baselines[env].items():

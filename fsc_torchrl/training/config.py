@@ -33,6 +33,7 @@ GROUPS = ("env", "algo", "exploration", "fedg", "features", "logger", "experimen
 CONFIG_FILE = "config.yaml"
 SUMMARY_FILE = "summary.json"
 LEARNING_CURVE_FILE = "learning_curve.png"
+ROLLOUT_FILE = "rollout.gif"  #: the final policy's episode, with logger.media on a dashboard backend
 
 
 def conf_dir() -> Path:
@@ -46,8 +47,19 @@ def compose_config(overrides: Sequence[str] = (), config_name: str = "train") ->
     """Compose and finalize ``conf/<config_name>.yaml`` with command-line style ``overrides``,
     exactly as the recipe would see it (for tests and notebooks)."""
     from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
 
+    if GlobalHydra.instance().is_initialized():
+        # called from a recipe (@hydra.main, on this conf/): compose with its loader, then give
+        # the recipe its own HydraConfig back
+        previous = HydraConfig.instance().cfg
+        try:
+            cfg = compose(config_name, overrides=list(overrides), return_hydra_config=True)
+            HydraConfig.instance().set_config(cfg)
+            return finalize_config(cfg)
+        finally:
+            HydraConfig.instance().cfg = previous
     with initialize_config_dir(str(conf_dir()), version_base=None):
         cfg = compose(config_name, overrides=list(overrides), return_hydra_config=True)
         # the ${hydra:...} resolver reads the global HydraConfig, which compose() does not set

@@ -22,6 +22,7 @@ from omegaconf import OmegaConf
 from .agent import LoadedAgent, load_agent
 
 CONTROLLERS_DIR = Path(__file__).with_name("pretrained")
+CONTROLLER_FILE = "controller.pt"  #: a kept run's controller (training.result_sets), loaded by load_agent
 FORMAT = 1
 _TARGET_PREFIX = "target_"
 
@@ -62,16 +63,34 @@ def export_controller(checkpoint, name: str, directory: Optional[Path] = None, i
 
 def load_controller(name: str, directory: Optional[Path] = None, device: str = "cpu") -> LoadedAgent:
     """The shipped controller ``name`` as a :class:`~fsc_torchrl.training.LoadedAgent`."""
-    from .agent import agent_from_state
-
     path = controller_path(name, directory)
     if not path.is_file():
         raise ValueError(f"no pretrained controller {name!r}; available: {available_controllers(directory)}")
+    return load_controller_file(path, device)
+
+
+def is_controller_file(path) -> bool:
+    """Whether ``path`` is a file written by :func:`export_controller`."""
+    from .checkpoint import STATE_FILE
+
+    path = Path(path)
+    if not path.is_file() or path.suffix != ".pt" or path.name == STATE_FILE:
+        return False
+    payload = torch.load(path, map_location="cpu", weights_only=False)
+    return isinstance(payload, dict) and "loss" in payload and "format" in payload
+
+
+def load_controller_file(path, device: str = "cpu", specs=None) -> LoadedAgent:
+    """A controller file (:func:`export_controller`) as a :class:`~fsc_torchrl.training.LoadedAgent`
+    (``specs``: as :func:`~fsc_torchrl.training.agent.load_agent`'s)."""
+    from .agent import agent_from_state
+
+    path = Path(path)
     payload = torch.load(path, map_location=device, weights_only=False)
     if payload.get("format") != FORMAT:
         raise ValueError(f"{path}: unknown controller format {payload.get('format')!r}")
     cfg = OmegaConf.create(payload["config"])
-    agent = agent_from_state(cfg, path, int(payload["frames"]), device=device)
+    agent = agent_from_state(cfg, path, int(payload["frames"]), specs=specs, device=device)
     loss = agent.algorithm.loss
     missing, unexpected = loss.load_state_dict(payload["loss"], strict=False)
     bad = [k for k in missing if not k.split(".")[0].startswith(_TARGET_PREFIX)]

@@ -4,6 +4,13 @@ Every run writes CSV scalars (``CSVLogger``: ``<run_dir>/logs/scalars/<name>.csv
 ``step,value`` line per call, appended across resumes) because the learning-curve plot and
 ``recipes/report.py`` read them; ``logger=wandb`` (offline unless configured) or
 ``logger=tensorboard`` log the same scalars there too. Steps are env frames.
+
+With a dashboard backend and ``logger.media: true`` the end of a run also goes there as media
+(:meth:`RunLogger.log_media`): the learning curve as an image, the final evaluation as a table
+and a rollout of the final policy as a video (wandb: ``wandb.Image`` / ``wandb.Table`` /
+``wandb.Video``; TensorBoard: the image and the table as text, no video: its ``add_video`` needs
+moviepy). An offline wandb run keeps them under ``<run_dir>/wandb/offline-run-*/files/media``,
+and ``wandb sync <run_dir>/wandb/offline-run-*`` uploads them with the scalars and the config.
 """
 
 from __future__ import annotations
@@ -11,7 +18,7 @@ from __future__ import annotations
 import csv
 import logging
 from pathlib import Path
-from typing import Dict, List, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -69,6 +76,41 @@ class RunLogger:
                 continue
             for logger in self.loggers:
                 logger.log_scalar(name, float(value), step=int(step))
+
+    @property
+    def dashboards(self) -> List[Logger]:
+        """The backends beyond the CSV files (wandb, TensorBoard)."""
+        return self.loggers[1:]
+
+    @property
+    def takes_video(self) -> bool:
+        return any(type(logger).__name__ == "WandbLogger" for logger in self.dashboards)
+
+    def log_media(self, step: int, images: Optional[Dict[str, Path]] = None,
+                  tables: Optional[Dict[str, Tuple[Sequence[str], Sequence[Sequence]]]] = None,
+                  videos: Optional[Dict[str, Path]] = None, fps: int = 25) -> None:
+        """Image files, tables (``name -> (columns, rows)``) and video files (GIF) into the
+        dashboards; the CSV logger keeps files, not media."""
+        images, tables, videos = images or {}, tables or {}, videos or {}
+        for logger in self.dashboards:
+            if type(logger).__name__ == "WandbLogger":
+                import wandb
+
+                media = {name: wandb.Image(str(path)) for name, path in images.items()}
+                media.update({name: wandb.Table(columns=list(cols), data=[list(r) for r in rows])
+                              for name, (cols, rows) in tables.items()})
+                media.update({name: wandb.Video(str(path), fps=fps, format="gif") for name, path in videos.items()})
+                if media:
+                    logger.experiment.log(media, step=int(step))
+            elif type(logger).__name__ == "TensorboardLogger":
+                import matplotlib.image as mpimg
+
+                for name, path in images.items():
+                    logger.experiment.add_image(name, mpimg.imread(str(path))[..., :3], int(step), dataformats="HWC")
+                for name, (cols, rows) in tables.items():
+                    lines = ["| " + " | ".join(map(str, cols)) + " |", "|" + "---|" * len(cols)]
+                    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
+                    logger.experiment.add_text(name, "\n".join(lines), int(step))
 
     def log_hparams(self, cfg: DictConfig) -> None:
         hparams = OmegaConf.to_container(cfg, resolve=True)

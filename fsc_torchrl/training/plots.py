@@ -82,9 +82,10 @@ def mean_curve(run_dirs: Sequence, name: str = EVAL_RETURN, points: int = CURVE_
 
 
 def plot_convergence(groups: Dict[str, Sequence], out_path, name: str = EVAL_RETURN, title: str = "",
-                     baselines: Optional[Mapping[str, dict]] = None) -> Path:
+                     baselines: Optional[Mapping[str, dict]] = None, note: str = "") -> Path:
     """One line per method (``label -> run dirs``, e.g. the seeds of a method), mean ± std, and
-    the untrained ``baselines`` as horizontal lines."""
+    the untrained ``baselines`` as horizontal lines; ``note`` (what is averaged, over how many
+    episodes) is written under the title."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=FIGSIZE)
     draw_baselines(ax, baselines)
@@ -92,11 +93,11 @@ def plot_convergence(groups: Dict[str, Sequence], out_path, name: str = EVAL_RET
         frames, mean, std, n = mean_curve(dirs, name)
         if not n:
             continue
-        ax.plot(frames, mean, color=f"C{i}", label=f"{label} (n={n})")
+        ax.plot(frames, mean, color=f"C{i}", label=f"{label} (n={n} seed{'s' if n > 1 else ''})")
         ax.fill_between(frames, mean - std, mean + std, color=f"C{i}", alpha=0.2)
     ax.set_xlabel("env frames")
     ax.set_ylabel(name)
-    ax.set_title(title)
+    ax.set_title(f"{title}\n{note}" if note else title, fontsize=9 if note else None)
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
     fig.tight_layout()

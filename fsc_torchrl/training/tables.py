@@ -116,6 +116,18 @@ def markdown_table(rows: Sequence[Tuple[str, Dict[str, Dict[str, Optional[float]
     return "\n".join(lines) + "\n"
 
 
+def pooled(stats: Sequence[Tuple[Optional[float], Optional[float], int]]) -> Dict[str, Optional[float]]:
+    """Mean and std over every episode of several evaluations given as ``(mean, std, episodes)``
+    each: the law of total variance, exact. Entries without a mean or std are skipped."""
+    stats = [(m, s, n) for m, s, n in stats if m is not None and s is not None and n]
+    if not stats:
+        return {"mean": None, "std": None}
+    total = sum(n for _, _, n in stats)
+    mean = sum(m * n for m, _, n in stats) / total
+    var = sum(n * (s * s + (m - mean) ** 2) for m, s, n in stats) / total
+    return {"mean": float(mean), "std": float(math.sqrt(var))}
+
+
 def jsonable(value):
     """``value`` with non-finite floats as strings (``"inf"``, ``"nan"``): strict JSON."""
     if isinstance(value, dict):

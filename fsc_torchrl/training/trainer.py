@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Dict, Optional
 
+import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
@@ -43,8 +44,8 @@ from .algorithms import Algorithm, make_algorithm
 from .baselines import load_baselines
 from .collection import (TrainingEnvFactory, copy_for_acting, make_collector, resolve_mode,
                          session_seed, simulator_threads)
-from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, ON_POLICY, SUMMARY_FILE, validate_config
-from .environment import EnvSpecs, episode_length, is_gym_env, make_env, specs_from_config
+from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, ON_POLICY, ROLLOUT_FILE, SUMMARY_FILE, validate_config
+from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_env, specs_from_config
 from .evaluation import EvalResult, run_episodes
 from .exploration import make_exploration
 from .interrupt import StopRequest
@@ -474,6 +475,8 @@ class Trainer:
         if cfg.plot:
             plot_learning_curve(self.run_dir, self.run_dir / LEARNING_CURVE_FILE, title=f"{cfg.algo.name} on {cfg.env_name}",
                                 baselines=summary.get("baselines"))
+        if self.logger.dashboards and cfg.logger.get("media", False) and not interrupted:
+            self._log_media(summary)
         self.logger.close()
         for env in (self.env, self.eval_env):
             if env is not None and not env.is_closed:
@@ -481,6 +484,27 @@ class Trainer:
         if interrupted:
             log.warning("stopped by %s at %d frames; continue with resume=%s", stop.signal_name, c.frames, self.run_dir)
         return summary
+
+    def _log_media(self, summary: dict) -> None:
+        """The learning curve, the final evaluation's table and (fluid envs) one rendered
+        episode of the final policy (``<run_dir>/rollout.gif``) into the dashboard."""
+        cfg = self.cfg
+        images = {"learning_curve": self.run_dir / LEARNING_CURVE_FILE} if cfg.plot else {}
+        rows = [[column, stat.get("mean"), stat.get("std")] for column, stat in summary.get("paper_metrics", {}).items()]
+        tables = {"evaluation": (["column", "mean", "std"], rows)} if rows else {}
+        videos = {}
+        if self.logger.takes_video and fluid_env(self.eval_env) is not None:
+            result = run_episodes(self.eval_env, self.policy, 1, max_steps=self.episode_length,
+                                  gamma=float(cfg.optim.gamma), render_width=int(cfg.logger.video_width),
+                                  frame_every=int(cfg.logger.video_every))
+            if result.frames:
+                import imageio.v2 as imageio
+
+                path = self.run_dir / ROLLOUT_FILE
+                imageio.mimsave(path, [np.asarray(f) for f in result.frames], duration=1.0 / cfg.logger.fps, loop=0)
+                videos["rollout"] = path
+        self.logger.log_media(self.counters.frames, images=images, tables=tables, videos=videos,
+                              fps=int(cfg.logger.fps))
 
     def summary(self, interrupted: bool, checkpoint_path: Path, session_fps: float) -> dict:
         cfg, c, res = self.cfg, self.counters, self.last_eval

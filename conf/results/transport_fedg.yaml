@@ -1,0 +1,21 @@
+# FEDG's learning check on transport_x (issue 15 item 5): the paper's method with and without FEDG at the fedg_check budget
+# (experiment=fedg_check/<task>), three seeds; see docs/results/transport_fedg/README.md.
+#   python recipes/reproduce.py results=transport_fedg
+#   python recipes/reproduce.py results=transport_fedg 'only=[transport_x:fedg_on:1]'
+name: transport_fedg
+describes: "FEDG's learning check on transport_x (issue 15 item 5)"
+groups:
+  - tasks: [transport_x]
+    methods:
+      fedg_on: [algo=two_step_sd3, fedg=on]
+      fedg_off: [algo=two_step_sd3, fedg=off]
+    seeds: [0, 1, 2]
+metrics: [eval/return, eval/metrics/targets_reached]
+budgets:
+  cpu:
+    experiment: fedg_check
+    seeds: [0]
+    episodes: 32
+    root: outputs/transport_fedg
+    kept: docs/results/transport_fedg/runs
+    reports: docs/results/transport_fedg
