@@ -32,13 +32,13 @@ def load_agent(checkpoint, *, specs: Optional[EnvSpecs] = None, device: str = "c
     ``specs``: the specs of the env the agent will act in (default: the training env's, from its
     config); a different observation size raises a ValueError.
     """
-    from .checkpoint import list_checkpoints
-    from .controllers import CONTROLLER_FILE, is_controller_file, load_controller_file
+    from .checkpoint import STATE_FILE, list_checkpoints
+    from .controllers import CONTROLLER_FILE, load_controller_file
 
     given = Path(checkpoint)
     controller = given / CONTROLLER_FILE if given.is_dir() and not list_checkpoints(given) else given
-    if is_controller_file(controller):
-        return load_controller_file(controller, device, specs=specs)
+    if controller.is_file() and controller.suffix == ".pt" and controller.name != STATE_FILE:
+        return load_controller_file(controller, device, specs=specs)  # a clear error if it is not one
     path = resolve_checkpoint(checkpoint)
     state = load_checkpoint(path, map_location=device)
     cfg = OmegaConf.create(state["config"])

@@ -69,17 +69,6 @@ def load_controller(name: str, directory: Optional[Path] = None, device: str = "
     return load_controller_file(path, device)
 
 
-def is_controller_file(path) -> bool:
-    """Whether ``path`` is a file written by :func:`export_controller`."""
-    from .checkpoint import STATE_FILE
-
-    path = Path(path)
-    if not path.is_file() or path.suffix != ".pt" or path.name == STATE_FILE:
-        return False
-    payload = torch.load(path, map_location="cpu", weights_only=False)
-    return isinstance(payload, dict) and "loss" in payload and "format" in payload
-
-
 def load_controller_file(path, device: str = "cpu", specs=None) -> LoadedAgent:
     """A controller file (:func:`export_controller`) as a :class:`~fsc_torchrl.training.LoadedAgent`
     (``specs``: as :func:`~fsc_torchrl.training.agent.load_agent`'s)."""
