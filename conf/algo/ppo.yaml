@@ -1,5 +1,7 @@
 # PPO (Schulman et al. 2017) through torchrl.objectives.ClipPPOLoss + GAE: on-policy, each
 # collector batch is used for `epochs` passes and then dropped (no replay of old data).
+# Learns Pendulum-v1 at experiment=cpu/pendulum_on_policy (102k frames, seed 0): -150.3 against random -1134
+# (docs/results/pendulum_on_policy/).
 name: ppo
 advantage: gae            # gae | td_lambda (algo=ppo_tdlambda)
 family: on_policy

@@ -3,6 +3,8 @@
 # advantage G^lambda - V(s)) instead of GAE. At equal lambda the two are the same numbers
 # (sum_k (gamma lambda)^k delta_{t+k} = G^lambda_t - V(s_t); tests/test_training.py checks it on
 # a batch), so the variant differs from algo=ppo through td_lambda alone.
+# Learns Pendulum-v1 at experiment=cpu/pendulum_on_policy (102k frames, seed 0): -150.8 against random -1134
+# (docs/results/pendulum_on_policy/).
 name: ppo_tdlambda
 family: on_policy
 advantage: td_lambda

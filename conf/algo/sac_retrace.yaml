@@ -2,6 +2,8 @@
 # baseline): fsc_torchrl.objectives.SACRetraceLoss over replay rows of num_steps consecutive
 # transitions, each carrying the behaviour policy's log-probability of its action; importance
 # weights c = lambda min(truncation, pi / mu). Exploration comes from the stochastic policy.
+# Learns Pendulum-v1 at experiment=cpu/pendulum (4000 frames, seed 0): -125.3 +- 78.1 (5 episodes)
+# against random about -1100 (docs/results/pendulum_on_policy/README.md).
 name: sac_retrace
 family: stochastic
 policy_delay: 1

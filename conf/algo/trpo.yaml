@@ -2,6 +2,8 @@
 # collector batch gets one natural-gradient step of the actor (conjugate gradient on
 # Fisher-vector products, scaled to the KL radius max_kl, backtracking line search) and
 # critic_epochs passes of critic steps, and is then dropped.
+# Learns Pendulum-v1 at experiment=cpu/pendulum_on_policy (102k frames, seed 0): -152.2 against random -1134
+# (docs/results/pendulum_on_policy/).
 name: trpo
 family: on_policy
 max_kl: 0.01              # trust region: mean KL(old || new) per policy step
