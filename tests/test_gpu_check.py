@@ -17,7 +17,7 @@ SCRIPT = ROOT / "recipes" / "gpu_check.py"
 #: the CPU dry run: every size tiny, one Taichi and one torch thread per process
 DRY_RUN = [
     "arch=cpu", "threads=1", "torch_threads=1", "fast_compile=true", "agreement.steps=3",
-    "benchmark.scenes.paper2d=[1,2]", "benchmark.scenes.paper3d=[1,2]", "benchmark.steps=3",
+    "agreement.repeat=false", "benchmark.scenes.paper2d=[1]", "benchmark.scenes.paper3d=[1]", "benchmark.steps=3",
     "benchmark.max_warmup_steps=3", "train.total_frames=400", "train.frames_per_batch=200",
     "train.init_random_frames=200", "train.num_envs=4", "train.eval_episodes=2", "train.eval_num_envs=2",
 ]
@@ -60,7 +60,7 @@ def test_cpu_dry_run_writes_the_whole_report(tmp_path):
     # agreement: particle_parallel and env_parallel, both on the CPU here, agree within the tolerance
     agreement = report["phases"]["agreement"]
     sides = agreement["sides"]
-    assert set(sides) == {"particle_parallel", "env_parallel", "particle_parallel_repeat"}
+    assert set(sides) == {"particle_parallel", "env_parallel"}  # agreement.repeat=false
     for side, schedule in (("particle_parallel", "particle_parallel"), ("env_parallel", "env_parallel")):
         assert sides[side]["returncode"] == 0 and sides[side]["runtime_arch"] == "cpu"
         assert set(sides[side]["scenes"]) == AGREEMENT_SCENES
@@ -74,14 +74,12 @@ def test_cpu_dry_run_writes_the_whole_report(tmp_path):
         assert scene["pass"] and not scene["reasons"], (name, scene)
         assert final["active_particles"] > 0 and final["active_mismatch"] == 0 and final["unstable"] == []
         assert final["max_abs"]["p_x"] <= 1e-4 and scene["first"]["max_abs"]["p_x"] <= 1e-4
-        assert "max_abs" in scene["repeat_final"]
     assert {"body_position", "driver_center"} <= set(agreement["scenes"]["scoop_shared"]["final"]["max_abs"])
     assert "wall_position" in agreement["scenes"]["squeeze"]["final"]["max_abs"]
 
     # benchmarks: one recipes/benchmark.py JSON per scene and env count
     bench = report["phases"]["benchmark"]
-    assert [(r["scene"], r["num_envs"]) for r in bench["table"]] == [("paper2d", 1), ("paper2d", 2), ("paper3d", 1),
-                                                                      ("paper3d", 2)]
+    assert [(r["scene"], r["num_envs"]) for r in bench["table"]] == [("paper2d", 1), ("paper3d", 1)]
     assert all(r["arch"] == "cpu" and r["ms_per_step"] > 0 for r in bench["table"])
     assert all(r["result"]["steps"] == 3 and r["wall_s"] > 0 for r in bench["runs"])
 

@@ -140,11 +140,11 @@ def test_every_shipped_result_set_plans_and_composes():
     check_presets(rs, [r for r in rs.plan("cpu") if r.seed == 0 and r.task == "scoop_balls"], "cpu")
 
 
-@pytest.mark.slow  # six recipe subprocesses: ~80 s alone, several minutes beside a training run
+@pytest.mark.slow  # three recipe subprocesses: ~40 s alone
 def test_a_set_trains_evaluates_keeps_and_reports(tmp_path):
-    """Two Pendulum runs through the real recipes; then an evaluation added to the set runs on
-    the kept runs from their controllers, with the checkpoints gone."""
-    budget = {"experiment": "cpu", "seeds": [0, 1], "episodes": 2, "root": str(tmp_path / "root"),
+    """A Pendulum run through the real recipes; then an evaluation added to the set runs on the
+    kept run from its controller, with the checkpoints gone (seeds are pooled in the tests above)."""
+    budget = {"experiment": "cpu", "seeds": [0], "episodes": 2, "root": str(tmp_path / "root"),
               "kept": str(tmp_path / "kept"), "reports": str(tmp_path / "reports"),
               "overrides": ["collector.total_frames=400", "collector.init_random_frames=200",
                             "eval.every_frames=200", "eval.episodes=1", "checkpoint.every_frames=400", "replay.size=400"]}
@@ -161,7 +161,7 @@ def test_a_set_trains_evaluates_keeps_and_reports(tmp_path):
         assert json.loads((run.kept_dir / "evaluation" / "results.json").read_text())["episodes"] == 2
     report = write_set_report(rs, runs, "cpu")
     text = (tmp_path / "reports" / "pendulum" / "comparison.md").read_text()
-    assert "td3 (seeds 0,1)" in text and "Reward, all episodes (mean ± std)" in text
+    assert "td3 (seeds 0)" in text and "Reward, all episodes (mean ± std)" in text
     assert (tmp_path / "reports" / "pendulum" / "eval_q_bias" / "convergence_pendulum.png").is_file()
     assert "evaluations" not in report  # only the main evaluation: comparison.md has it
 
@@ -170,7 +170,7 @@ def test_a_set_trains_evaluates_keeps_and_reports(tmp_path):
         shutil.rmtree(run.run_dir)  # a new machine: only the checkout's kept files
     data["evaluations"] = {"evaluation": {}, "longer": {"overrides": ["env.max_steps=50"], "episodes": 3}}
     rs = result_set_from_config(OmegaConf.create(data))
-    assert [run_state(r, rs.evaluations) for r in runs] == ["evaluate", "evaluate"]
+    assert [run_state(r, rs.evaluations) for r in runs] == ["evaluate"]
     execute(rs, runs, "cpu")
     for run in runs:
         longer = json.loads((run.kept_dir / "longer" / "results.json").read_text())
@@ -178,7 +178,7 @@ def test_a_set_trains_evaluates_keeps_and_reports(tmp_path):
     write_set_report(rs, runs, "cpu")
     table = json.loads((tmp_path / "reports" / "evaluations.json").read_text())["table"]
     assert table["pendulum"]["td3"]["episodes"]["longer"] == [3]
-    assert "td3 (2 seeds × 2/3 episodes)" in (tmp_path / "reports" / "evaluations.md").read_text()
+    assert "td3 (1 seed × 2/3 episodes)" in (tmp_path / "reports" / "evaluations.md").read_text()
 
 
 @pytest.mark.slow  # a Hydra multirun of two training jobs through the joblib launcher (~40 s)
