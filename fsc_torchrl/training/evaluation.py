@@ -54,6 +54,14 @@ class EvalResult:
         return out
 
 
+def save_gif(frames, path, fps: float):
+    """Rendered frames (``[H, W, 3]`` arrays or tensors) as a looping GIF at ``fps``."""
+    import imageio.v2 as imageio
+
+    imageio.mimsave(path, [np.asarray(f) for f in frames], duration=1.0 / fps, loop=0)
+    return path
+
+
 def discounted_returns(rewards: torch.Tensor, gamma: float) -> torch.Tensor:
     """``G[t] = Σ_k γ^k r[t+k]`` along dim 0 of ``rewards`` ``[T, ...]`` (zero past the end)."""
     out = torch.zeros_like(rewards)

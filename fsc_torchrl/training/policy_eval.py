@@ -19,13 +19,14 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from .config import ROLLOUT_FILE
 from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_env
-from .evaluation import EvalResult, run_episodes
+from .evaluation import EvalResult, run_episodes, save_gif
 from .tables import columns_for, jsonable, markdown_table, paper_metrics
 
 POLICIES = ("trained", "pretrained", "heuristic", "random")
 AGENT_POLICIES = ("trained", "pretrained")  #: policies that are networks (value estimate, specs)
-RESULTS_JSON, RESULTS_MD, VIDEO_FILE = "results.json", "results.md", "rollout.gif"
+RESULTS_JSON, RESULTS_MD, VIDEO_FILE = "results.json", "results.md", ROLLOUT_FILE
 TRANSFER_JSON, TRANSFER_MD = "transfer.json", "transfer.md"
 BASE_GRID = 64  #: grid nodes per axis at resolution factor 1 (the 2D tasks)
 
@@ -159,10 +160,7 @@ def evaluate(cfg: DictConfig, write: bool = True) -> dict:
         json.dump(jsonable(results), fh, indent=2)
     (out_dir / RESULTS_MD).write_text(results_markdown(results))
     if result.frames:
-        import imageio.v2 as imageio
-
-        imageio.mimsave(out_dir / VIDEO_FILE, [np.asarray(f) for f in result.frames], duration=1.0 / cfg.fps, loop=0)
-        results["video"] = str(out_dir / VIDEO_FILE)
+        results["video"] = str(save_gif(result.frames, out_dir / VIDEO_FILE, cfg.fps))
     setup.env.close(raise_if_closed=False)
     return results
 

@@ -41,18 +41,19 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from .checkpoint import CHECKPOINTS_DIR, list_checkpoints
+from .comparison import EVALUATION_RESULTS
 from .config import SUMMARY_FILE, conf_dir
 from .controllers import CONTROLLER_FILE, export_controller
+from .policy_eval import RESULTS_JSON, TRANSFER_JSON
 from .tables import format_cell, jsonable, pooled
 
 log = logging.getLogger(__name__)
 
-RESULT_SETS_DIR = "results"  #: conf/results/<name>.yaml
-MAIN_EVALUATION = "evaluation"  #: the run's evaluation directory read by recipes/report.py
+MAIN_EVALUATION = EVALUATION_RESULTS.parent.name  #: the run's evaluation directory, read by recipes/report.py
 STATES = ("kept", "evaluate", "resume", "train")
 #: what the kept copy of a run leaves out (big, or only useful on the machine that trained it)
 NOT_KEPT = (CHECKPOINTS_DIR, "replay", "videos", ".lock")
-RESULT_FILES = ("results.json", "transfer.json")  #: an evaluation directory is done when it holds one
+RESULT_FILES = (RESULTS_JSON, TRANSFER_JSON)  #: an evaluation directory is done when it holds one
 
 
 @dataclass(frozen=True)
@@ -292,15 +293,15 @@ def _evaluation_cells(run_dir: Path, evaluation: Evaluation) -> Dict[str, Tuple[
     """Sub-column -> (mean, std, episodes) of ``evaluation.column`` in one run's evaluation: one
     cell, or one per resolution of a transfer evaluation."""
     folder = run_dir / evaluation.name
-    if (folder / "transfer.json").is_file():
-        transfer = json.loads((folder / "transfer.json").read_text())
+    if (folder / TRANSFER_JSON).is_file():
+        transfer = json.loads((folder / TRANSFER_JSON).read_text())
         out = {}
         for res, entry in transfer["resolutions"].items():
             stat = entry["paper_metrics"].get(evaluation.column) or entry["return"]
             out[f"{evaluation.title or evaluation.name} {res}x ({entry['grid']}²)"] = (
                 stat["mean"], stat["std"], int(entry["episodes"]))
         return out
-    results = json.loads((folder / "results.json").read_text())
+    results = json.loads((folder / RESULTS_JSON).read_text())
     stat = results["paper_metrics"].get(evaluation.column)
     if stat is None:
         raise KeyError(f"{folder}/results.json has no column {evaluation.column!r}; has {list(results['paper_metrics'])}")
@@ -393,11 +394,3 @@ def plan_markdown(result_set: ResultSet, runs: Sequence[PlannedRun], budget: str
         lines.append(f"  {run_state(run, result_set.evaluations):8s} {run.key:45s} "
                      + " ".join(train_overrides(run, b)[:2] + list(run.overrides)))
     return "\n".join(lines)
-
-
-def load_result_set(name: str) -> ResultSet:
-    path = conf_dir() / RESULT_SETS_DIR / f"{name}.yaml"
-    if not path.is_file():
-        known = sorted(p.stem for p in (conf_dir() / RESULT_SETS_DIR).glob("*.yaml"))
-        raise ValueError(f"unknown result set {name!r}; known: {known}")
-    return result_set_from_config(OmegaConf.load(path))

@@ -30,7 +30,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Dict, Optional
 
-import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
@@ -46,7 +45,7 @@ from .collection import (TrainingEnvFactory, copy_for_acting, make_collector, re
                          session_seed, simulator_threads)
 from .config import CONFIG_FILE, DETERMINISTIC, LEARNING_CURVE_FILE, ON_POLICY, ROLLOUT_FILE, SUMMARY_FILE, validate_config
 from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_env, specs_from_config
-from .evaluation import EvalResult, run_episodes
+from .evaluation import EvalResult, run_episodes, save_gif
 from .exploration import make_exploration
 from .interrupt import StopRequest
 from .loggers import RunLogger
@@ -498,11 +497,7 @@ class Trainer:
                                   gamma=float(cfg.optim.gamma), render_width=int(cfg.logger.video_width),
                                   frame_every=int(cfg.logger.video_every))
             if result.frames:
-                import imageio.v2 as imageio
-
-                path = self.run_dir / ROLLOUT_FILE
-                imageio.mimsave(path, [np.asarray(f) for f in result.frames], duration=1.0 / cfg.logger.fps, loop=0)
-                videos["rollout"] = path
+                videos["rollout"] = save_gif(result.frames, self.run_dir / ROLLOUT_FILE, cfg.logger.fps)
         self.logger.log_media(self.counters.frames, images=images, tables=tables, videos=videos,
                               fps=int(cfg.logger.fps))
 
