@@ -11,11 +11,11 @@ GIF (``<out>_notes.png``).
 from pathlib import Path
 
 import hydra
-import imageio.v2 as imageio
-import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
+
+from fsc_torchrl.training.evaluation import save_gif
 
 POLICIES = ("heuristic", "random", "zero", "pretrained")
 
@@ -64,7 +64,7 @@ def main(cfg: DictConfig) -> None:
             td = nxt.exclude("reward", "done", "terminated", "truncated")
     path = Path(cfg.out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimsave(path, [np.asarray(f) for f in frames], duration=1.0 / cfg.fps, loop=0)
+    save_gif(frames, path, cfg.fps)
     metrics = {k: float(v) for k, v in nxt["metrics"].items()}
     print(f"{name} / {cfg.policy}: {t + 1} steps, return {ret:.2f}, final metrics {metrics}")
     print(f"wrote {path} ({len(frames)} frames)")
