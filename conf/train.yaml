@@ -4,7 +4,7 @@
 #   python recipes/train.py env=pendulum algo=td3 experiment=cpu/pendulum
 #   python recipes/train.py resume=outputs/train/scoop_balls/two_step_sd3/<timestamp>
 # Everything of a run goes to run_dir: config.yaml, logs/ (CSV), checkpoints/, summary.json,
-# learning_curve.png. Groups: env, algo, exploration, fedg, features, logger, experiment.
+# learning_curve.png. Groups: env, algo, exploration, fedg, features, logger, collector, experiment.
 defaults:
   - env: squeeze_double_walls # conf/env/: a fsc_torchrl.envs.ENVS task, or pendulum (gym sanity task)
   - algo: two_step_sd3        # td3 | sd3 | two_step_sd3 | n_step_sd3 | 2sd3 | sac | ppo | trpo
@@ -12,6 +12,7 @@ defaults:
   - fedg: "off"              # "off" | on (needs the env's subgoal_reward); quoted: YAML reads a bare off as false
   - features: auto            # auto (pooled; none without a fluid field) | none | pooled | encoder
   - logger: csv               # csv | wandb | tensorboard (CSV files are always written)
+  - collector: local          # local (this machine: sync | async) | ray (simulator workers on Ray, conf/collector/ray.yaml)
   - _self_
   - experiment: null          # presets: paper/<task>, cpu/<task>
   - override hydra/job_logging: stdout
@@ -27,14 +28,6 @@ threads: null                 # Taichi CPU threads of the simulator; null: all c
 torch_threads: 1              # torch intra-op threads; 1: on a shared CPU, OpenMP spinning made 2 threads ~20x slower
 fast_compile: false           # shorter Taichi compiles, slower kernels (tests)
 progress_bar: true            # tqdm bar with frames, fps and latest returns
-
-collector:
-  mode: auto                  # auto | sync | async: async simulates in a worker process while the learner
-                              # updates (policy lag: one batch); auto = async for off-policy algos on >= 2 cores
-  num_envs: 8                 # envs simulated together (one batched env)
-  frames_per_batch: 400       # frames per collector batch (a multiple of num_envs)
-  total_frames: 40000         # training budget in env frames (a multiple of frames_per_batch)
-  init_random_frames: 4000    # uniform random actions first (off-policy warm-up; ignored by ppo)
 
 network:
   hidden: [128, 128]          # hidden layers of actors and critics (paper: [400, 300])

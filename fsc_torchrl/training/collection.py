@@ -61,8 +61,14 @@ def available_cores() -> int:
     return cores()
 
 
-def resolve_mode(collector_cfg: DictConfig, *, on_policy: bool, torch_threads: int) -> str:
-    """``"sync"`` or ``"async"`` for a run; raises a ValueError naming a setting that cannot hold."""
+def resolve_mode(collector_cfg: DictConfig, *, on_policy: bool, torch_threads: int, algo: str = "") -> str:
+    """``"sync"`` or ``"async"`` for a run on this machine, ``"ray"`` for ``collector=ray``
+    (:mod:`.ray_collection`); raises a ValueError naming a setting that cannot hold."""
+    from .ray_collection import RAY, backend, check_ray_config
+
+    if backend(collector_cfg) == RAY:
+        check_ray_config(collector_cfg, on_policy=on_policy, algo=algo)
+        return RAY
     mode = collector_cfg.get("mode", "auto")
     if mode not in MODES:
         raise ValueError(f"unknown collector.mode {mode!r}; valid: {list(MODES)}")
@@ -81,7 +87,8 @@ def resolve_mode(collector_cfg: DictConfig, *, on_policy: bool, torch_threads: i
 
 def simulator_threads(threads: Optional[int], *, mode: str, torch_threads: int) -> Optional[int]:
     """Taichi CPU threads of the simulating process: ``threads``, or in async mode the cores the
-    learner leaves (``None`` in sync mode: Taichi's default, every core)."""
+    learner leaves (``None`` in sync mode: Taichi's default, every core). Ray workers take
+    ``collector.cpus_per_worker`` threads each instead (:meth:`Trainer._collector`)."""
     cores = available_cores()
     if threads is not None:
         threads = int(threads)
@@ -156,7 +163,10 @@ class TrainingEnvFactory:
         from .environment import is_gym_env, make_env
 
         # Ctrl-C goes to the whole process group: only the learner handles it (checkpoint, stop)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        except ValueError:  # not the main thread of its process (a Ray actor may run it elsewhere)
+            pass
         torch.set_num_threads(1)
         torch.manual_seed(self.seed)  # the warm-up's random actions draw from this process's generator
         cfg = OmegaConf.create(self.cfg)

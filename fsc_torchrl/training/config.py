@@ -29,7 +29,9 @@ POLICY_SAMPLING = "policy"
 AUTO = "auto"
 LOGGER_BACKENDS = ("csv", "wandb", "tensorboard")
 #: config groups whose choice a resumed run must keep
-GROUPS = ("env", "algo", "exploration", "fedg", "features", "logger", "experiment")
+GROUPS = ("env", "algo", "exploration", "fedg", "features", "logger", "collector", "experiment")
+#: the choice of a group that runs written before the group existed were trained with
+OLDER_RUNS_CHOICES = {"collector": "local"}
 CONFIG_FILE = "config.yaml"
 SUMMARY_FILE = "summary.json"
 LEARNING_CURVE_FILE = "learning_curve.png"
@@ -136,6 +138,10 @@ def validate_config(cfg: DictConfig) -> None:
         raise ValueError(f"collector.frames_per_batch={fpb} is not a multiple of collector.num_envs={num_envs}")
     if total % fpb:
         raise ValueError(f"collector.total_frames={total} is not a multiple of collector.frames_per_batch={fpb}")
+    from .ray_collection import RAY, backend, check_ray_config
+
+    if backend(col) == RAY:
+        check_ray_config(col, on_policy=cfg.algo.family == ON_POLICY, algo=cfg.algo.name)
     random_frames = col.init_random_frames
     if isinstance(random_frames, bool) or not isinstance(random_frames, int) or random_frames < 0 or random_frames % fpb:
         raise ValueError(f"collector.init_random_frames={col.init_random_frames} must be a non-negative "
@@ -214,8 +220,9 @@ def resume_config(cfg: DictConfig, overrides: Iterable[str] = ()) -> DictConfig:
             continue
         value = override.value()
         if key in GROUPS:
-            if value != stored.choices.get(key):
-                raise ValueError(f"resume: the run was trained with {key}={stored.choices.get(key)}; "
+            trained_with = stored.choices.get(key) or OLDER_RUNS_CHOICES.get(key)
+            if value != trained_with:
+                raise ValueError(f"resume: the run was trained with {key}={trained_with}; "
                                  f"it cannot continue with {key}={value}")
             continue
         if OmegaConf.select(stored, key, default="__missing__") == "__missing__":

@@ -50,6 +50,7 @@ from .exploration import make_exploration
 from .interrupt import StopRequest
 from .loggers import RunLogger
 from .plots import plot_learning_curve
+from .ray_collection import WorkerLost
 from .replay import make_replay_buffer, storable_rows
 from .run_lock import RunDirLock
 from .seeding import (env_rng_state, global_rng_state, module_generators, seed_everything, set_env_rng_state,
@@ -100,13 +101,14 @@ class Trainer:
     """Everything of one run, built from a finalized train config (see :mod:`.config`).
 
     ``on_batch(trainer)`` (optional) is called after each batch's updates (tests use it to send
-    a signal at a known point).
+    a signal at a known point); ``trainer.collector`` is the collector of the running session.
     """
 
     def __init__(self, cfg: DictConfig, on_batch: Optional[Callable[["Trainer"], None]] = None) -> None:
         validate_config(cfg)
         self.cfg = cfg
         self.on_batch = on_batch
+        self.collector = None
         self.run_dir = Path(cfg.run_dir)
         resuming = cfg.get("resume") is not None
         if not resuming and ckpt.list_checkpoints(self.run_dir):
@@ -125,16 +127,16 @@ class Trainer:
         cfg = self.cfg
         torch.set_num_threads(int(cfg.torch_threads))
         self.mode = resolve_mode(cfg.collector, on_policy=cfg.algo.family == ON_POLICY,
-                                 torch_threads=int(cfg.torch_threads))
+                                 torch_threads=int(cfg.torch_threads), algo=cfg.algo.name)
         self.sim_threads = simulator_threads(cfg.threads, mode=self.mode, torch_threads=int(cfg.torch_threads))
         if not is_gym_env(cfg.env):
             from ..sim import init_taichi
             from ..sim.runtime import current_runtime
 
-            # async: this process only simulates the evaluation episodes, on the learner's cores
-            # (a process whose Taichi already runs, e.g. a notebook or a test session, keeps it)
+            # async and ray: this process only simulates the evaluation episodes, on the learner's
+            # cores (a process whose Taichi already runs, e.g. a notebook or a test session, keeps it)
             local_threads = self.sim_threads
-            if self.mode == "async":
+            if self.mode in ("async", "ray"):
                 local_threads = None if current_runtime() is not None else int(cfg.torch_threads)
             init_taichi(cfg.arch, local_threads, fast_compile=bool(cfg.fast_compile))
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -145,7 +147,7 @@ class Trainer:
 
         col = cfg.collector
         self.episode_length = episode_length(cfg.env)
-        # async: the simulator process builds the training env (TrainingEnvFactory)
+        # async and ray: the simulator processes build the training envs (TrainingEnvFactory)
         self.env = (make_env(cfg, num_envs=col.num_envs, seed=int(cfg.seed), device=cfg.device, timed=True)
                     if self.mode == "sync" else None)
         self.eval_env = make_env(cfg, num_envs=min(cfg.eval.num_envs, cfg.eval.episodes),
@@ -388,11 +390,28 @@ class Trainer:
             return make_collector(mode="sync", env=self.env, env_factory=None, policy=self.policy, **common)
         # the simulator process acts with a copy of the policy; a resumed session draws new episodes
         seed = session_seed(int(cfg.seed), self.counters.frames)
+        if self.mode == "ray":
+            return self._ray_collector(seed, common)
         acting, core = copy_for_acting(self.algorithm.policy, lambda c: self._exploring(c, seed)[0])
         factory = TrainingEnvFactory(OmegaConf.to_container(cfg, resolve=True), int(col.num_envs), seed,
                                      self.sim_threads)
         return make_collector(mode="async", env=None, env_factory=factory, policy=None, acting_policy=acting,
                               acting_core=core, trained_policy=self.algorithm.policy, **common)
+
+    def _ray_collector(self, seed: int, common: dict):
+        """Ray workers (:mod:`.ray_collection`), each with its env and acting policy seeded apart."""
+        from .ray_collection import make_ray_collector, worker_seeds
+
+        cfg, col = self.cfg, self.cfg.collector
+        container = OmegaConf.to_container(cfg, resolve=True)
+        factories, acting = [], []
+        for worker_seed in worker_seeds(seed, int(col.workers)):
+            policy, _ = copy_for_acting(self.algorithm.policy, lambda c: self._exploring(c, worker_seed)[0])
+            acting.append(policy)
+            factories.append(TrainingEnvFactory(container, int(col.num_envs), worker_seed, int(col.cpus_per_worker)))
+        common = dict(common, frames_per_batch=int(col.workers) * int(col.frames_per_batch))  # a learner batch
+        return make_ray_collector(collector_cfg=col, env_factories=factories, acting_policies=acting,
+                                  trained_policy=self.policy, **common)
 
     def run(self) -> dict:
         """Train to ``collector.total_frames`` (or until a stop signal); return the summary.
@@ -412,7 +431,7 @@ class Trainer:
         with StopRequest() as stop:
             self.stop = stop
             if c.frames < total:
-                collector = self._collector()
+                collector = self.collector = self._collector()  # on_batch hooks may reach it
                 bar = tqdm(total=total, initial=c.frames, unit="frame", disable=not cfg.progress_bar, dynamic_ncols=True,
                            desc=f"{cfg.algo.name} {cfg.env_name}")
                 batch_start = time.perf_counter()
@@ -453,6 +472,12 @@ class Trainer:
                         batch_start = time.perf_counter()  # evaluations and checkpoints are not throughput
                         if stop.requested or c.frames >= total:
                             break
+                except WorkerLost as err:
+                    # every counted batch is learnt from: keep them, and say how to go on
+                    path = self.save_checkpoint()
+                    raise WorkerLost(err.worker, err.workers, err.cause,
+                                     then=f"checkpoint {path} at {c.frames} frames: continue with "
+                                          f"resume={self.run_dir}") from err.cause
                 finally:
                     bar.close()
                     # sync: the env's generators go into the last checkpoint; async: the worker closes its env
@@ -501,6 +526,13 @@ class Trainer:
         self.logger.log_media(self.counters.frames, images=images, tables=tables, videos=videos,
                               fps=int(cfg.logger.fps))
 
+    def policy_lag_frames(self) -> int:
+        """Frames collected by a policy older than the trained one: one batch (async, ray), or 0."""
+        col = self.cfg.collector
+        if self.mode == "ray":
+            return int(col.workers) * int(col.frames_per_batch)
+        return int(col.frames_per_batch) if self.mode == "async" else 0
+
     def summary(self, interrupted: bool, checkpoint_path: Path, session_fps: float) -> dict:
         cfg, c, res = self.cfg, self.counters, self.last_eval
         out = {
@@ -513,7 +545,8 @@ class Trainer:
             "session_env_steps_per_s": round(session_fps, 2),
             "interrupted": interrupted, "checkpoint": str(checkpoint_path), "run_dir": str(self.run_dir),
             "collector_mode": self.mode,
-            "policy_lag_frames": int(cfg.collector.frames_per_batch) if self.mode == "async" else 0,
+            "policy_lag_frames": self.policy_lag_frames(),
+            "collector_workers": int(cfg.collector.workers) if self.mode == "ray" else 1,
             "frames_per_s": round(c.learning_frames / c.learning_wall_s, 2) if c.learning_wall_s > 0 else None,
             "updates_per_s": round(c.learning_updates / c.learning_wall_s, 2) if c.learning_wall_s > 0 else None,
             "sim_s": round(c.sim_s, 2), "learn_s": round(c.learn_s, 2),

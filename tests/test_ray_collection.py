@@ -1,0 +1,143 @@
+"""Collection on Ray (``collector=ray``): workers act with the trained weights of one learner batch
+ago whatever their speed, a learner batch is one share of every worker, a dead worker is reported
+and its batch never counted, a run resumed after losing a worker counts frames and updates as an
+uninterrupted local run, and settings that cannot hold are refused before Ray starts."""
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+import ray
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+
+from countdown_env import CountdownEnv
+from fsc_torchrl.training import compose_config, resume_config, train, validate_config
+from fsc_torchrl.training.checkpoint import list_checkpoints
+from fsc_torchrl.training.collection import copy_for_acting
+from fsc_torchrl.training.loggers import read_scalar
+from fsc_torchrl.training.ray_collection import WorkerLost, make_ray_collector, require_ray, worker_seeds
+from fsc_torchrl.training.trainer import Trainer
+
+from test_collection import Gain
+from test_training import TINY as TINY_SYNC
+
+TINY = [o for o in TINY_SYNC if not o.startswith("collector.mode=")]
+# two workers of 50 frames: learner batches of 100 frames, as TINY's local batches
+TINY_RAY = TINY + ["collector=ray", "collector.workers=2", "collector.frames_per_batch=50"]
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray instance for the module; its workers import this folder's helpers."""
+    tests = str(Path(__file__).parent)
+    path = os.pathsep.join([tests, *[p for p in sys.path if p]])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"PYTHONPATH": path}})
+    yield
+    ray.shutdown()
+
+
+def make_countdown_env():
+    return CountdownEnv(num_envs=2)
+
+
+def ray_collector_cfg(workers=2):
+    return compose_config(["env=pendulum", "collector=ray", f"collector.workers={workers}"]).collector
+
+
+def gain_collector(total_frames, workers=2):
+    trained = TensorDictModule(Gain(), in_keys=["observation"], out_keys=["action"])
+    acting = [copy_for_acting(trained, lambda c: c)[0] for _ in range(workers)]
+    collector = make_ray_collector(collector_cfg=ray_collector_cfg(workers), env_factories=[make_countdown_env] * workers,
+                                   acting_policies=acting, trained_policy=trained, frames_per_batch=20 * workers // 2,
+                                   total_frames=total_frames, random_frames=0)
+    return collector, trained
+
+
+def test_ray_workers_act_with_the_weights_of_one_learner_batch_ago_and_a_dead_one_is_reported(local_ray):
+    collector, trained = gain_collector(total_frames=200)
+    seen, shapes = [], []
+    try:
+        iterator = iter(collector)
+        for _ in range(4):
+            batch = next(iterator)
+            seen.append(batch["action"].flatten().unique().tolist())
+            shapes.append(tuple(batch.shape))
+            with torch.no_grad():  # the learner's update of this batch
+                trained.module.gain.add_(1.0)
+        ray.kill(collector.remote_collectors[1], no_restart=True)  # its next batch is already requested
+        with pytest.raises(WorkerLost, match="worker 1 of 2 died") as lost:
+            next(iterator)
+    finally:
+        collector.shutdown()
+    # batch b was collected with the weights after the updates of batches < b - 1, on every worker
+    assert seen == [[0.0], [0.0], [1.0], [2.0]]
+    assert shapes == [(4, 5)] * 4  # 2 workers x 2 envs, 10 frames from each worker
+    assert lost.value.worker == 1
+    assert collector.collected_frames == 80  # the batch the dead worker was part of is not counted
+
+
+@pytest.mark.slow
+def test_ray_run_resumed_after_a_lost_worker_counts_like_a_local_run(local_ray, tmp_path):
+    local = train(compose_config(TINY + ["collector.mode=sync", f"run_dir={tmp_path / 'local'}"]))
+
+    def lose_a_worker(trainer):
+        if trainer.counters.frames == 400:
+            ray.kill(trainer.collector.remote_collectors[1], no_restart=True)
+
+    run_dir = tmp_path / "ray"
+    with pytest.raises(WorkerLost, match=f"at 400 frames: continue with resume={run_dir}"):
+        train(compose_config(TINY_RAY + [f"run_dir={run_dir}"]), on_batch=lose_a_worker)
+    assert list_checkpoints(run_dir)[-1].name == f"ckpt_{400:012d}"
+    trainer = Trainer(resume_config(compose_config(TINY_RAY + [f"run_dir={run_dir}", f"resume={run_dir}"])))
+    assert trainer.counters.frames == 400 and trainer.mode == "ray"
+    resumed = trainer.run()
+    for key in ("frames", "updates", "replay_size"):
+        assert resumed[key] == local[key], key
+    assert resumed["replay_size"] == resumed["frames"]  # every frame stored once
+    steps, _ = read_scalar(run_dir, "train/updates")
+    assert list(steps) == list(range(100, 601, 100))  # one entry per learner batch, none lost or repeated
+    assert resumed["collector_mode"] == "ray" and resumed["collector_workers"] == 2
+    assert resumed["policy_lag_frames"] == 100 and resumed["frames_per_s"] > 0
+
+
+def test_worker_seeds_keep_worker_0_and_part_the_others():
+    assert worker_seeds(7, 1) == [7]
+    seeds = worker_seeds(7, 3)
+    assert seeds[0] == 7 and len(set(seeds)) == 3 and seeds == worker_seeds(7, 3)
+
+
+def test_ray_settings_that_cannot_hold_are_refused_by_the_config_check(monkeypatch):
+    def check(overrides, match):
+        with pytest.raises((ValueError, ImportError), match=match):
+            validate_config(compose_config(["env=pendulum", "experiment=cpu/pendulum", "collector=ray", *overrides]))
+
+    check(["collector.workers=0"], "collector.workers must be a positive integer, got 0")
+    check(["algo=ppo"], "collector=ray needs an off-policy algo: algo=ppo")
+    # cpu/pendulum: 4000 frames, 1000 random, 200 per worker: a learner batch of 3 x 200 = 600
+    check(["collector.workers=3"], r"collector.total_frames=4000 must be a multiple of a learner batch.*= 600 frames")
+    check(["collector.init_random_frames=200"], r"collector.init_random_frames=200 must be a multiple.*400 frames")
+    check(["collector.backend=spark"], "unknown collector.backend 'spark'")
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(ImportError, match=r"pip install -e '.\[ray\]'"):
+        require_ray()
+
+
+@pytest.mark.slow
+def test_two_ray_workers_train_a_fluid_task_at_small_quality(local_ray, tmp_path):
+    """scoop_balls at small quality on two workers (each with its own Taichi runtime): every
+    learner batch holds both workers' envs, frames and updates are counted once."""
+    summary = train(compose_config([
+        "env=scoop_balls", "algo=two_step_sd3", "features=pooled", "env.quality=small", "env.max_steps=10",
+        "collector=ray", "collector.workers=2", "collector.num_envs=2", "collector.frames_per_batch=20",
+        "collector.total_frames=80", "collector.init_random_frames=40", "network.hidden=[32,32]", "target_samples=4",
+        "optim.batch_size=16", "optim.utd_ratio=0.5", "eval.episodes=2", "eval.num_envs=2", "eval.every_frames=1000",
+        "checkpoint.every_frames=1000", "fast_compile=true", "progress_bar=false", "plot=false",
+        f"run_dir={tmp_path / 'scoop'}"]))
+    assert summary["collector_mode"] == "ray" and summary["collector_workers"] == 2
+    assert summary["frames"] == 80 and summary["replay_size"] == 80 and summary["updates"] == 20
+    assert summary["episodes"] == 8  # 4 envs (2 per worker), two 10-step episodes each
+    assert summary["sim_s"] > 0 and torch.isfinite(torch.tensor(summary["final_eval_return"]))
