@@ -19,8 +19,8 @@ budgets:
     experiment: fedg_check
     seeds: [0]
     episodes: 32
-    root: outputs/paper_cpu
-    kept: docs/results/paper/fedg_check/runs
+    root: outputs/balance_fedg          # the store of results=balance_fedg: its fedg_on runs are these sets' too
+    kept: docs/results/balance_fedg/runs
     reports: docs/results/paper/fig13/cpu
     hours: 3
   paper:
