@@ -3,6 +3,7 @@ states of its runs, pooling over seeds and episodes, bad sets, and a whole set t
 evaluated, kept, re-evaluated from its kept controller and reported on Pendulum."""
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,30 @@ def test_run_states(tmp_path):
     assert run_state(run, evaluations) == "evaluate"  # one evaluation still missing
     (run.kept_dir / "cube" / "transfer.json").write_text("{}")
     assert run_state(run, evaluations) == "kept"
+    shutil.rmtree(run.run_dir)  # a later machine: only the kept files
+    (run.kept_dir / "summary.json").write_text("{}")
+    more = evaluations + (Evaluation("cross"),)
+    assert run_state(run, more) == "blocked"  # an evaluation added later, nothing to run it on
+    (run.kept_dir / "controller.pt").write_bytes(b"")
+    assert run_state(run, more) == "evaluate"
+
+
+def test_a_blocked_run_is_skipped_and_named_at_the_end(tmp_path, monkeypatch):
+    """A kept run without a controller cannot take a new evaluation: the others still run, then
+    the set run fails naming it."""
+    rs = _set(tmp_path, evaluations={"evaluation": {}, "cube": {"overrides": ["env.max_steps=50"]}})
+    runs = [r for r in rs.plan("cpu") if r.task == "scoop_balls" and r.label in ("a", "b") and r.seed == 0]
+    for run in runs:
+        (run.kept_dir / "evaluation").mkdir(parents=True)
+        (run.kept_dir / "evaluation" / "results.json").write_text("{}")
+        (run.kept_dir / "summary.json").write_text("{}")
+    (runs[1].kept_dir / "controller.pt").write_bytes(b"")
+    calls = []
+    monkeypatch.setattr("fsc_torchrl.training.result_sets._recipe", lambda name, overrides: calls.append((name, overrides)))
+    with pytest.raises(RuntimeError, match=r"runs \['scoop_balls:a:0'\] could not be evaluated"):
+        execute(rs, runs, "cpu")
+    assert [name for name, _ in calls] == ["evaluate"]  # the cube evaluation of the run with a controller
+    assert f"checkpoint={runs[1].kept_dir}" in calls[0][1]
 
 
 def test_pooled_is_the_statistic_of_all_episodes_together():
@@ -165,7 +190,6 @@ def test_a_set_trains_evaluates_keeps_and_reports(tmp_path):
     assert (tmp_path / "reports" / "pendulum" / "eval_q_bias" / "convergence_pendulum.png").is_file()
     assert "evaluations" not in report  # only the main evaluation: comparison.md has it
 
-    import shutil
     for run in runs:
         shutil.rmtree(run.run_dir)  # a new machine: only the checkout's kept files
     data["evaluations"] = {"evaluation": {}, "longer": {"overrides": ["env.max_steps=50"], "episodes": 3}}

@@ -8,6 +8,7 @@ groups:
   - tasks: [balance_ball]
     methods:
       fedg_on: [algo=two_step_sd3, fedg=on]
+      fedg_off: [algo=two_step_sd3, fedg=off]  # at budget=cpu the better balance_ball controller (the shipped one)
 metrics: [eval/return, eval/metrics/keep_time]
 evaluations:
   evaluation: {}

@@ -16,6 +16,9 @@ Each run goes through these states (:func:`run_state`):
 
 ``kept``      its small files are in the checkout (``<kept>/``) with every evaluation of the set;
 ``evaluate``  trained (a finished ``summary.json``), evaluations missing;
+``blocked``   kept, evaluations missing, and neither its checkpoints nor a kept controller to run
+              them on (kept before controllers were); skipped, and the set run fails at the end
+              naming it;
 ``resume``    interrupted: continued with ``resume=``;
 ``train``     not started.
 
@@ -50,7 +53,7 @@ from .tables import format_cell, jsonable, pooled
 log = logging.getLogger(__name__)
 
 MAIN_EVALUATION = EVALUATION_RESULTS.parent.name  #: the run's evaluation directory, read by recipes/report.py
-STATES = ("kept", "evaluate", "resume", "train")
+STATES = ("kept", "evaluate", "blocked", "resume", "train")
 #: what the kept copy of a run leaves out (big, or only useful on the machine that trained it)
 NOT_KEPT = (CHECKPOINTS_DIR, "replay", "videos", ".lock")
 RESULT_FILES = (RESULTS_JSON, TRANSFER_JSON)  #: an evaluation directory is done when it holds one
@@ -232,8 +235,10 @@ def run_state(run: PlannedRun, evaluations: Sequence[Evaluation]) -> str:
     """One of :data:`STATES`."""
     if run.kept_dir.is_dir() and all(evaluation_done(run.kept_dir, e) for e in evaluations):
         return "kept"
-    if _finished(run.run_dir) or (run.kept_dir / SUMMARY_FILE).is_file():
+    if _finished(run.run_dir):
         return "evaluate"
+    if (run.kept_dir / SUMMARY_FILE).is_file():
+        return "evaluate" if (run.kept_dir / CONTROLLER_FILE).is_file() else "blocked"
     if list_checkpoints(run.run_dir):
         return "resume"
     return "train"
@@ -264,10 +269,18 @@ def keep(run: PlannedRun) -> None:
 def execute(result_set: ResultSet, runs: Sequence[PlannedRun], budget: str) -> None:
     """Train (or resume), evaluate and keep every run of ``runs`` in turn."""
     b = result_set.budget(budget)
+    blocked = []
     for run in runs:
         state = run_state(run, result_set.evaluations)
         log.info("== %s: %s", run.key, state)
         if state == "kept":
+            continue
+        if state == "blocked":
+            missing = [e.name for e in result_set.evaluations if not evaluation_done(run.kept_dir, e)]
+            log.error("%s: evaluations %s are missing, and neither its checkpoints (%s) nor a kept controller (%s) "
+                      "exist to run them; skipped (delete %s to train it again)", run.key, missing, run.run_dir,
+                      run.kept_dir / CONTROLLER_FILE, run.kept_dir)
+            blocked.append(run.key)
             continue
         if state == "train":
             _recipe("train", train_overrides(run, b))
@@ -275,11 +288,6 @@ def execute(result_set: ResultSet, runs: Sequence[PlannedRun], budget: str) -> N
             _recipe("train", [f"resume={run.run_dir}", "progress_bar=false"])
         trained_here = _finished(run.run_dir)
         source = run.run_dir if trained_here and list_checkpoints(run.run_dir) else run.kept_dir
-        if source == run.kept_dir and not (run.kept_dir / CONTROLLER_FILE).is_file():
-            missing = [e.name for e in result_set.evaluations if not evaluation_done(run.kept_dir, e)]
-            raise RuntimeError(f"{run.key}: evaluations {missing} are missing, and neither its checkpoints "
-                               f"({run.run_dir}) nor a kept controller ({run.kept_dir / CONTROLLER_FILE}) exist "
-                               f"to run them; delete {run.kept_dir} to train it again")
         for evaluation in result_set.evaluations:
             if evaluation_done(source, evaluation) or evaluation_done(run.kept_dir, evaluation):
                 continue
@@ -287,6 +295,9 @@ def execute(result_set: ResultSet, runs: Sequence[PlannedRun], budget: str) -> N
                                  f"out_dir={source / evaluation.name}", *evaluation.overrides])
         if source == run.run_dir:
             keep(run)
+    if blocked:
+        raise RuntimeError(f"runs {blocked} could not be evaluated (no checkpoints, no kept controller); the other "
+                           f"runs are done")
 
 
 def _evaluation_cells(run_dir: Path, evaluation: Evaluation) -> Dict[str, Tuple[float, float, int]]:
