@@ -18,7 +18,8 @@ from fsc_torchrl.training import compose_config, resume_config, train, validate_
 from fsc_torchrl.training.checkpoint import list_checkpoints
 from fsc_torchrl.training.collection import copy_for_acting
 from fsc_torchrl.training.loggers import read_scalar
-from fsc_torchrl.training.ray_collection import WorkerLost, make_ray_collector, require_ray, worker_seeds
+from fsc_torchrl.training.ray_collection import (WorkerLost, make_ray_collector, random_frames_of_workers,
+                                                 require_ray, worker_seeds)
 from fsc_torchrl.training.trainer import Trainer
 
 from test_collection import Gain
@@ -119,8 +120,14 @@ def test_ray_settings_that_cannot_hold_are_refused_by_the_config_check(monkeypat
     check(["algo=ppo"], "collector=ray needs an off-policy algo: algo=ppo")
     # cpu/pendulum: 4000 frames, 1000 random, 200 per worker: a learner batch of 3 x 200 = 600
     check(["collector.workers=3"], r"collector.total_frames=4000 must be a multiple of a learner batch.*= 600 frames")
-    check(["collector.init_random_frames=200"], r"collector.init_random_frames=200 must be a multiple.*400 frames")
+    assert random_frames_of_workers(1000, 400) == 1200 and random_frames_of_workers(800, 400) == 800  # whole batches
     check(["collector.backend=spark"], "unknown collector.backend 'spark'")
+    monkeypatch.setattr("fsc_torchrl.training.collection.available_cores", lambda: 2)
+    check(["collector.workers=2", "collector.cpus_per_worker=2"],
+          "collector.workers=2 x collector.cpus_per_worker=2 simulator threads exceed the 2 cores")
+    # on a cluster the workers bring their own cores: four workers of 250 frames (batches of 1 000) are fine
+    validate_config(compose_config(["env=pendulum", "experiment=cpu/pendulum", "collector=ray", "collector.workers=4",
+                                    "collector.address=auto", "collector.frames_per_batch=250"]))
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(ImportError, match=r"pip install -e '.\[ray\]'"):
         require_ray()

@@ -5,7 +5,8 @@ Each worker is a Ray actor holding a TorchRL ``Collector`` over its own batched 
 ``collector.num_envs`` envs (built by :class:`~.collection.TrainingEnvFactory` in the actor, with
 ``collector.cpus_per_worker`` Taichi threads) and its own copy of the acting policy (exploration
 noise and FEDG's guide selection seeded per worker). A learner batch is one batch of every worker,
-``collector.frames_per_batch`` frames each (so any preset runs on any number of workers),
+``collector.frames_per_batch`` frames each (a preset runs on any number of workers whose
+learner batch divides its ``total_frames``; the random warm-up is rounded up to whole batches),
 concatenated along the env dimension in worker order: ``[workers * num_envs, T]``, so the
 multi-step row builder and the replay see one batched env. The exploration modules hold only
 constant buffers, so pushing the whole acting policy's weights changes only the trained ones
@@ -16,7 +17,7 @@ Schedule (:meth:`RayTrainingCollector._sync_iterator`, replacing RayCollector's 
 * when the parts of batch ``b`` have arrived, the trained weights are pushed to every worker
   (TorchRL's ``RayWeightSyncScheme``) and batch ``b + 1`` is requested, *then* batch ``b`` is
   handed to the learner. The workers simulate ``b + 1`` while the learner updates on ``b``: the
-  policy lag is exactly one batch (``frames_per_batch`` frames), the same as ``collector.mode=async``
+  policy lag is exactly one learner batch (``workers x frames_per_batch`` frames), as ``collector.mode=async``
   on one machine, and it does not depend on timing — a run with the same seeds collects the same
   data whatever the speed of its workers. (RayCollector's ``sync=True`` loop pushes and requests
   only when the learner asks for the next batch, so workers and learner take turns; its
@@ -89,13 +90,25 @@ def check_ray_config(collector_cfg: DictConfig, *, on_policy: bool, algo: str) -
                          f"being updated, and Ray workers act one batch behind it (use collector=local)")
     fpb = int(collector_cfg.frames_per_batch)
     batch = workers * fpb
-    for name in ("total_frames", "init_random_frames"):
-        value = int(collector_cfg[name])
-        if value % batch:
-            raise ValueError(f"collector.{name}={value} must be a multiple of a learner batch, collector.workers={workers} "
-                             f"x collector.frames_per_batch={fpb} = {batch} frames (e.g. {(value // batch + 1) * batch})")
-    positive_int(collector_cfg.get("cpus_per_worker", 1), "collector.cpus_per_worker")
+    total = int(collector_cfg.total_frames)
+    if total % batch:
+        raise ValueError(f"collector.total_frames={total} must be a multiple of a learner batch, collector.workers={workers} "
+                         f"x collector.frames_per_batch={fpb} = {batch} frames (e.g. {(total // batch + 1) * batch})")
+    cpus = positive_int(collector_cfg.get("cpus_per_worker", 1), "collector.cpus_per_worker")
+    if collector_cfg.get("address") is None:  # a Ray instance on this machine: its workers share its cores
+        from .collection import available_cores
+
+        if workers * cpus > available_cores():
+            raise ValueError(f"collector.workers={workers} x collector.cpus_per_worker={cpus} simulator threads exceed "
+                             f"the {available_cores()} cores of this machine (a local Ray instance); use fewer "
+                             f"workers, or collector.address=<cluster> to run them elsewhere")
     return workers
+
+
+def random_frames_of_workers(random_frames: int, learner_batch: int) -> int:
+    """The warm-up's random frames on Ray: whole learner batches (each worker's share a multiple of
+    its batch), so ``collector.init_random_frames`` is rounded up to one."""
+    return -(-int(random_frames) // int(learner_batch)) * int(learner_batch)
 
 
 def ensure_ray(collector_cfg: DictConfig) -> None:

@@ -400,7 +400,7 @@ class Trainer:
 
     def _ray_collector(self, seed: int, common: dict):
         """Ray workers (:mod:`.ray_collection`), each with its env and acting policy seeded apart."""
-        from .ray_collection import make_ray_collector, worker_seeds
+        from .ray_collection import make_ray_collector, random_frames_of_workers, worker_seeds
 
         cfg, col = self.cfg, self.cfg.collector
         container = OmegaConf.to_container(cfg, resolve=True)
@@ -409,7 +409,8 @@ class Trainer:
             policy, _ = copy_for_acting(self.algorithm.policy, lambda c: self._exploring(c, worker_seed)[0])
             acting.append(policy)
             factories.append(TrainingEnvFactory(container, int(col.num_envs), worker_seed, int(col.cpus_per_worker)))
-        common = dict(common, frames_per_batch=int(col.workers) * int(col.frames_per_batch))  # a learner batch
+        batch = int(col.workers) * int(col.frames_per_batch)  # a learner batch
+        common = dict(common, frames_per_batch=batch, random_frames=random_frames_of_workers(common["random_frames"], batch))
         return make_ray_collector(collector_cfg=col, env_factories=factories, acting_policies=acting,
                                   trained_policy=self.policy, **common)
 
