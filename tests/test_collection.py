@@ -74,6 +74,20 @@ def test_session_seed_is_the_seed_first_and_new_streams_after():
     assert session_seed(3, 400) != session_seed(3, 800) != 3
 
 
+def resume_counts_like(overrides, run_dir, reference: dict, mode: str) -> dict:
+    """Resume the run stopped at 400 frames in ``run_dir``; it must end with ``reference``'s frame,
+    update and replay counts and one log row per 100-frame batch. Returns its summary."""
+    assert list_checkpoints(run_dir)[-1].name == f"ckpt_{400:012d}"
+    trainer = Trainer(resume_config(compose_config(overrides + [f"run_dir={run_dir}", f"resume={run_dir}"])))
+    assert trainer.counters.frames == 400 and trainer.mode == mode
+    resumed = trainer.run()
+    for key in ("frames", "updates", "replay_size"):
+        assert resumed[key] == reference[key], key
+    steps, _ = read_scalar(run_dir, "train/updates")
+    assert list(steps) == list(range(100, 601, 100))  # one entry per batch, none lost or repeated
+    return resumed
+
+
 def test_async_run_counts_like_a_sync_run_and_resumes(tmp_path):
     sync = train(compose_config(TINY + ["collector.mode=sync", f"run_dir={tmp_path / 'sync'}"]))
     kept = {}
@@ -87,14 +101,7 @@ def test_async_run_counts_like_a_sync_run_and_resumes(tmp_path):
     part = train(compose_config(TINY + ["collector.mode=async", f"run_dir={part_dir}"]), on_batch=interrupt)
     assert part["collector_mode"] == "async" and part["policy_lag_frames"] == 100
     assert part["interrupted"] and part["frames"] == 400
-    assert list_checkpoints(part_dir)[-1].name == f"ckpt_{400:012d}"
-    trainer = Trainer(resume_config(compose_config(TINY + [f"run_dir={part_dir}", f"resume={part_dir}"])))
-    assert trainer.counters.frames == 400 and trainer.mode == "async"
-    resumed = trainer.run()
-    for key in ("frames", "updates", "replay_size"):
-        assert resumed[key] == sync[key], key
-    steps, _ = read_scalar(part_dir, "train/updates")
-    assert list(steps) == list(range(100, 601, 100))  # one entry per batch, none lost or repeated
+    resumed = resume_counts_like(TINY, part_dir, sync, mode="async")
     assert resumed["sim_s"] > 0 and resumed["learn_s"] > 0
     assert resumed["frames_per_s"] > 0 and resumed["updates_per_s"] > 0
 

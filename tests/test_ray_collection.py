@@ -10,19 +10,15 @@ from pathlib import Path
 import pytest
 import ray
 import torch
-from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
 from countdown_env import CountdownEnv
-from fsc_torchrl.training import compose_config, resume_config, train, validate_config
-from fsc_torchrl.training.checkpoint import list_checkpoints
+from fsc_torchrl.training import compose_config, train, validate_config
 from fsc_torchrl.training.collection import copy_for_acting
-from fsc_torchrl.training.loggers import read_scalar
 from fsc_torchrl.training.ray_collection import (WorkerLost, make_ray_collector, random_frames_of_workers,
                                                  require_ray, worker_seeds)
-from fsc_torchrl.training.trainer import Trainer
 
-from test_collection import Gain
+from test_collection import Gain, resume_counts_like
 from test_training import TINY as TINY_SYNC
 
 TINY = [o for o in TINY_SYNC if not o.startswith("collector.mode=")]
@@ -92,15 +88,8 @@ def test_ray_run_resumed_after_a_lost_worker_counts_like_a_local_run(local_ray, 
     run_dir = tmp_path / "ray"
     with pytest.raises(WorkerLost, match=f"at 400 frames: continue with resume={run_dir}"):
         train(compose_config(TINY_RAY + [f"run_dir={run_dir}"]), on_batch=lose_a_worker)
-    assert list_checkpoints(run_dir)[-1].name == f"ckpt_{400:012d}"
-    trainer = Trainer(resume_config(compose_config(TINY_RAY + [f"run_dir={run_dir}", f"resume={run_dir}"])))
-    assert trainer.counters.frames == 400 and trainer.mode == "ray"
-    resumed = trainer.run()
-    for key in ("frames", "updates", "replay_size"):
-        assert resumed[key] == local[key], key
+    resumed = resume_counts_like(TINY_RAY, run_dir, local, mode="ray")
     assert resumed["replay_size"] == resumed["frames"]  # every frame stored once
-    steps, _ = read_scalar(run_dir, "train/updates")
-    assert list(steps) == list(range(100, 601, 100))  # one entry per learner batch, none lost or repeated
     assert resumed["collector_mode"] == "ray" and resumed["collector_workers"] == 2
     assert resumed["policy_lag_frames"] == 100 and resumed["frames_per_s"] > 0
 
