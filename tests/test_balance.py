@@ -178,6 +178,21 @@ def test_the_jet_holds_the_ball_up_and_a_closed_spout_lets_it_fall(ball_env):
     assert ball_env.solver.spout_state()["emitted"].min() > 0
 
 
+@pytest.mark.slow
+def test_the_coupling_is_an_env_option():
+    """env.rigid_coupling reaches the solver. (two_phase's draft is the better one in the flotation
+    check, but at small quality its jet does not hold the ball: the heuristic kept it 42 and 46
+    of 150 steps against 150 with shared, so the tasks keep shared.)"""
+    env = make_env("balance_ball", num_envs=2, seed=3, rigid_coupling="two_phase")
+    assert env.solver.describe()["rigid_coupling"] == "two_phase"
+    td = env.reset()
+    for _ in range(3):
+        td = env.step(make_heuristic(env)(td))["next"]
+    assert torch.isfinite(td["observation"]).all()
+    with pytest.raises(ValueError, match="unknown rigid_coupling 'mixed'"):
+        make_env("balance_ball", num_envs=1, seed=0, rigid_coupling="mixed")
+
+
 def test_partial_reset_restores_the_spout_of_those_envs_only(ball_env):
     td = ball_env.reset()
     action = torch.tensor([[1.0, 1.0, 1.0, 1.0]]).expand(ball_env.num_envs, 4).clone()

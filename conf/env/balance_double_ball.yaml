@@ -21,3 +21,4 @@ spout_z_range: [0.14, 0.50]  # m
 angle_range: [1.0, 2.2]      # rad; nozzle direction (cos a, sin a, 0), pi/2 straight up
 initial_outflux: 0.0      # alpha = (a3 + 1) / 2 at reset
 ball_density: 4.0         # kg/m^3 (fluid: 1.0)
+rigid_coupling: shared    # shared | two_phase (3D draft within 4.4% at paper quality, shared 10.8%; its jet does not hold the ball at small)

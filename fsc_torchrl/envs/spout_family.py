@@ -53,6 +53,11 @@ class SpoutFamilyConfig:
     angle_range: tuple = (1.0, 2.2)  #: rad, nozzle direction (cos a, sin a, 0)
     initial_outflux: float = 0.0  #: alpha at reset (the spout starts closed)
     ball_density: float = 4.0  #: kg/m^3 (fluid: 1.0)
+    #: body-fluid coupling, see fsc_torchrl.sim.SolverConfig: "shared" (one grid) or "two_phase"
+    #: (a grid per phase: the 3D flotation check's draft error at paper quality is 4.4% of the
+    #: body's size against 10.8% for shared, but at small quality its jet does not hold the
+    #: ball up; docs/validation/README.md)
+    rigid_coupling: str = "shared"
     #: m, each spout's centre at reset, one entry per spout (4 action entries each); y is the floor's
     spout_starts: tuple = ((0.85, 0.08, 0.32),)
 
@@ -185,7 +190,7 @@ class SpoutTask(FluidTask):
         return self.scene.build(rng)
 
     def solver_config(self) -> SolverConfig:
-        return self.scene.solver_config()
+        return self.scene.solver_config(rigid_coupling=self.config.rigid_coupling)
 
     # -- per-env state ------------------------------------------------------------------------
     def _ensure_episode_state(self, num_envs: int) -> None:
