@@ -46,7 +46,6 @@ import torch
 from omegaconf import DictConfig
 from tensordict import TensorDict, TensorDictBase
 
-log = logging.getLogger(__name__)
 
 LOCAL, RAY = "local", "ray"
 #: ``collector.backend``: where the simulator runs
@@ -120,12 +119,11 @@ def ensure_ray(collector_cfg: DictConfig) -> None:
     options = dict(address=address, include_dashboard=False, log_to_driver=bool(collector_cfg.get("worker_logs", False)),
                    logging_level=logging.WARNING)
     if address is None:
-        # a local instance: enough logical CPUs for every worker whatever this machine has (Ray's
-        # CPU counts are for scheduling; the workers' Taichi threads are set per worker)
+        # a local instance schedules on the cores this process may use (check_ray_config keeps
+        # the workers within them)
         from .collection import available_cores
 
-        need = int(collector_cfg.workers) * int(collector_cfg.get("cpus_per_worker", 1))
-        options["num_cpus"] = max(need, available_cores())
+        options["num_cpus"] = available_cores()
     ray.init(**options)
 
 
