@@ -1,5 +1,5 @@
 # Simulator workers on Ray feeding this learner (fsc_torchrl/training/ray_collection.py):
-#   python recipes/train.py collector=ray collector.workers=4
+#   python recipes/train.py collector=ray collector.workers=2                         # a local Ray instance: at most one worker per core
 #   python recipes/train.py collector=ray collector.workers=64 collector.address=auto   # on a node of a Ray cluster
 # Each worker simulates one batched env of num_envs envs and collects frames_per_batch frames of
 # every learner batch (workers x frames_per_batch frames), while the learner updates on the
