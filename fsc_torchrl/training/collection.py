@@ -61,13 +61,13 @@ def available_cores() -> int:
     return cores()
 
 
-def resolve_mode(collector_cfg: DictConfig, *, on_policy: bool, torch_threads: int, algo: str = "") -> str:
+def resolve_mode(collector_cfg: DictConfig, *, on_policy: bool, torch_threads: int) -> str:
     """``"sync"`` or ``"async"`` for a run on this machine, ``"ray"`` for ``collector=ray``
-    (:mod:`.ray_collection`); raises a ValueError naming a setting that cannot hold."""
-    from .ray_collection import RAY, backend, check_ray_config
+    (:mod:`.ray_collection`, whose settings ``validate_config`` checks); raises a ValueError
+    naming a local setting that cannot hold."""
+    from .ray_collection import RAY, backend
 
     if backend(collector_cfg) == RAY:
-        check_ray_config(collector_cfg, on_policy=on_policy, algo=algo)
         return RAY
     mode = collector_cfg.get("mode", "auto")
     if mode not in MODES:

@@ -78,6 +78,11 @@ def require_ray():
     return ray
 
 
+def learner_batch_frames(collector_cfg: DictConfig) -> int:
+    """Frames of one learner batch on Ray: ``collector.frames_per_batch`` from every worker."""
+    return int(collector_cfg.workers) * int(collector_cfg.frames_per_batch)
+
+
 def check_ray_config(collector_cfg: DictConfig, *, on_policy: bool, algo: str) -> int:
     """The number of workers of a ``collector=ray`` config; a ValueError naming a setting that
     cannot hold."""
@@ -88,7 +93,7 @@ def check_ray_config(collector_cfg: DictConfig, *, on_policy: bool, algo: str) -
         raise ValueError(f"collector=ray needs an off-policy algo: algo={algo} learns from batches of the policy "
                          f"being updated, and Ray workers act one batch behind it (use collector=local)")
     fpb = int(collector_cfg.frames_per_batch)
-    batch = workers * fpb
+    batch = learner_batch_frames(collector_cfg)
     total = int(collector_cfg.total_frames)
     if total % batch:
         raise ValueError(f"collector.total_frames={total} must be a multiple of a learner batch, collector.workers={workers} "

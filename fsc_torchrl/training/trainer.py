@@ -127,7 +127,7 @@ class Trainer:
         cfg = self.cfg
         torch.set_num_threads(int(cfg.torch_threads))
         self.mode = resolve_mode(cfg.collector, on_policy=cfg.algo.family == ON_POLICY,
-                                 torch_threads=int(cfg.torch_threads), algo=cfg.algo.name)
+                                 torch_threads=int(cfg.torch_threads))
         self.sim_threads = simulator_threads(cfg.threads, mode=self.mode, torch_threads=int(cfg.torch_threads))
         if not is_gym_env(cfg.env):
             from ..sim import init_taichi
@@ -400,7 +400,7 @@ class Trainer:
 
     def _ray_collector(self, seed: int, common: dict):
         """Ray workers (:mod:`.ray_collection`), each with its env and acting policy seeded apart."""
-        from .ray_collection import make_ray_collector, random_frames_of_workers, worker_seeds
+        from .ray_collection import learner_batch_frames, make_ray_collector, random_frames_of_workers, worker_seeds
 
         cfg, col = self.cfg, self.cfg.collector
         container = OmegaConf.to_container(cfg, resolve=True)
@@ -409,7 +409,7 @@ class Trainer:
             policy, _ = copy_for_acting(self.algorithm.policy, lambda c: self._exploring(c, worker_seed)[0])
             acting.append(policy)
             factories.append(TrainingEnvFactory(container, int(col.num_envs), worker_seed, int(col.cpus_per_worker)))
-        batch = int(col.workers) * int(col.frames_per_batch)  # a learner batch
+        batch = learner_batch_frames(col)
         common = dict(common, frames_per_batch=batch, random_frames=random_frames_of_workers(common["random_frames"], batch))
         return make_ray_collector(collector_cfg=col, env_factories=factories, acting_policies=acting,
                                   trained_policy=self.policy, **common)
@@ -529,9 +529,11 @@ class Trainer:
 
     def policy_lag_frames(self) -> int:
         """Frames collected by a policy older than the trained one: one batch (async, ray), or 0."""
+        from .ray_collection import learner_batch_frames
+
         col = self.cfg.collector
         if self.mode == "ray":
-            return int(col.workers) * int(col.frames_per_batch)
+            return learner_batch_frames(col)
         return int(col.frames_per_batch) if self.mode == "async" else 0
 
     def summary(self, interrupted: bool, checkpoint_path: Path, session_fps: float) -> dict:
