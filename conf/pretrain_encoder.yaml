@@ -13,17 +13,17 @@ max_val_frames: null
 
 model:                   # fsc_torchrl.features.AutoencoderConfig
   latent_dim: null       # null: 128 for 2D fields, 64 for 3D
-  channels: [16, 32, 32, 32]   # conv widths per resolution level (last repeats)
-  min_size: 4            # halve axes until they are at most this many cells
+  channels: null         # conv widths per resolution level (last repeats); null: 2D [32, 64, 64], 3D [16, 32, 32, 32]
+  min_size: null         # halve axes until they are at most this many cells; null: 2D 8, 3D 4
   negative_slope: 0.1
   batch_norm: true
 
 train:                   # fsc_torchrl.features.training.TrainSettings
-  steps: 2000
+  steps: 2500
   batch_size: 64
   lr: 1.0e-3
   lr_schedule: cosine    # cosine | constant
-  eval_every: 250
+  eval_every: 500
   seed: 0
 
 device: cpu              # cpu | cuda | auto (cuda if available)

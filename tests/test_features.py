@@ -55,8 +55,10 @@ def test_paper_sizes_follow_the_reference():
     ae2 = FieldAutoencoder(AutoencoderConfig(PAPER_FIELD_SHAPES[2]))
     ae3 = FieldAutoencoder(AutoencoderConfig(PAPER_FIELD_SHAPES[3]))
     assert (ae2.latent_dim, ae3.latent_dim) == (128, 64)
-    assert ae2.coarse_shape[1:] == (4, 4)  # 128 -> 64 -> 32 -> 16 -> 8 -> 4 as the reference's stack
-    assert max(ae3.coarse_shape[1:]) <= 4
+    assert ae3.config.channels == (16, 32, 32, 32) and max(ae3.coarse_shape[1:]) <= 4  # the reference's stack
+    assert ae2.coarse_shape == (64, 8, 8)  # 2D: wider and stopping at 8x8 (measured better)
+    reference = FieldAutoencoder(AutoencoderConfig(PAPER_FIELD_SHAPES[2], channels=(16, 32, 32, 32), min_size=4))
+    assert reference.coarse_shape[1:] == (4, 4)  # 128 -> 64 -> 32 -> 16 -> 8 -> 4 as the reference's stack
     with pytest.raises(ValueError, match="field_shape"):
         AutoencoderConfig((2, 64))
 

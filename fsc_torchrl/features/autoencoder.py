@@ -8,7 +8,7 @@ The conv stack is planned from the resolution (:func:`plan_levels`): every level
 that is still longer than ``min_size`` (kernel 4, stride 2) and keeps the others (kernel 3,
 stride 1), until every axis is at most ``min_size``; a linear layer maps the small feature map to
 the latent. The decoder mirrors it with transposed convolutions whose ``output_padding`` restores
-odd sizes exactly, so any resolution round-trips (128x128 -> 4x4, 64x64 -> 4x4, 80x48x32 -> 2x3x4).
+odd sizes exactly, so any resolution round-trips (by default 128x128 -> 8x8, 64x64 -> 8x8, 80x48x32 -> 2x3x4).
 
 The model holds its own preprocessing as buffers, saved with the weights: a boolean boundary
 ``mask`` over the grid (cells outside the tank walls, where the field is always 0) and a
@@ -29,6 +29,12 @@ from torch import nn
 
 #: latent size per spatial dimension when none is given (the reference's 128 for 2D, 64 for 3D)
 DEFAULT_LATENT_DIM = {2: 128, 3: 64}
+#: conv widths and coarsest map per spatial dimension when none are given. 3D: the reference's
+#: stack (16, 32, 32, 32) down to <= 4 cells. 2D: wider and stopping at 8x8 (a 64-channel 8x8 map
+#: feeds the latent instead of a 32-channel 4x4 one): on the same scoop fields and 600 steps,
+#: held-out relative error 0.48 against the reference stack's 0.55 (docs/results/encoders/).
+DEFAULT_CHANNELS = {2: (32, 64, 64), 3: (16, 32, 32, 32)}
+DEFAULT_MIN_SIZE = {2: 8, 3: 4}
 #: the paper's field sizes: 2D tasks at 128^2 (quality "paper"), the 3D balance task at 80x48x32
 PAPER_FIELD_SHAPES = {2: (2, 128, 128), 3: (3, 80, 48, 32)}
 
@@ -47,8 +53,10 @@ class AutoencoderConfig:
         Size of the latent vector; None: :data:`DEFAULT_LATENT_DIM` of the grid's dimension.
     channels:
         Conv widths per resolution level, finest first; the last entry repeats for deeper levels.
+        None: :data:`DEFAULT_CHANNELS` of the grid's dimension.
     min_size:
         An axis is halved while it is longer than this (cells of the coarsest feature map).
+        None: :data:`DEFAULT_MIN_SIZE` of the grid's dimension.
     negative_slope:
         LeakyReLU slope (the reference's 0.1).
     batch_norm:
@@ -57,8 +65,8 @@ class AutoencoderConfig:
 
     field_shape: Tuple[int, ...]
     latent_dim: Optional[int] = None
-    channels: Tuple[int, ...] = (16, 32, 32, 32)
-    min_size: int = 4
+    channels: Optional[Tuple[int, ...]] = None
+    min_size: Optional[int] = None
     negative_slope: float = 0.1
     batch_norm: bool = True
 
@@ -71,12 +79,15 @@ class AutoencoderConfig:
         if int(latent) != latent or latent < 1:
             raise ValueError(f"latent_dim must be a positive integer, got {self.latent_dim!r}")
         object.__setattr__(self, "latent_dim", int(latent))
-        channels = tuple(self.channels)
+        dim = len(shape) - 1
+        channels = tuple(DEFAULT_CHANNELS[dim] if self.channels is None else self.channels)
         if not channels or any(int(c) != c or c < 1 for c in channels):
             raise ValueError(f"channels must be a non-empty sequence of positive integers, got {self.channels!r}")
         object.__setattr__(self, "channels", tuple(int(c) for c in channels))
-        if int(self.min_size) != self.min_size or self.min_size < 1:
+        min_size = DEFAULT_MIN_SIZE[dim] if self.min_size is None else self.min_size
+        if int(min_size) != min_size or min_size < 1:
             raise ValueError(f"min_size must be a positive integer, got {self.min_size!r}")
+        object.__setattr__(self, "min_size", int(min_size))
         if not self.negative_slope >= 0:
             raise ValueError(f"negative_slope must be >= 0, got {self.negative_slope!r}")
 
