@@ -94,6 +94,22 @@ def test_ray_run_resumed_after_a_lost_worker_counts_like_a_local_run(local_ray, 
     assert resumed["policy_lag_frames"] == 100 and resumed["frames_per_s"] > 0
 
 
+def test_local_ray_workers_simulate_at_the_learners_priority():
+    """Ray starts workers 15 nice levels down; ours are the simulators the learner waits for."""
+    import subprocess
+
+    code = ("import os, ray\n"
+            "from fsc_torchrl.training import compose_config\n"
+            "from fsc_torchrl.training.ray_collection import ensure_ray\n"
+            "ensure_ray(compose_config(['env=pendulum', 'collector=ray']).collector)\n"
+            "print('nice', os.nice(0), ray.get(ray.remote(lambda: os.nice(0)).remote()))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={k: v for k, v in os.environ.items() if k != "RAY_worker_niceness"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    driver, worker = out.stdout.split("nice")[-1].split()
+    assert worker == driver, out.stdout
+
+
 def test_worker_seeds_keep_worker_0_and_part_the_others():
     assert worker_seeds(7, 1) == [7]
     seeds = worker_seeds(7, 3)

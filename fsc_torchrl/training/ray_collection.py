@@ -39,6 +39,7 @@ process), or joins a cluster: ``collector.address=auto`` on a cluster node, or
 from __future__ import annotations
 
 import logging
+import os
 import warnings
 from typing import List, Optional, Sequence
 
@@ -50,6 +51,8 @@ from tensordict import TensorDict, TensorDictBase
 LOCAL, RAY = "local", "ray"
 #: ``collector.backend``: where the simulator runs
 BACKENDS = (LOCAL, RAY)
+#: Ray's setting of its workers' nice increment (ray._private.ray_constants.RAY_WORKER_NICENESS)
+RAY_WORKER_NICENESS_VAR = "RAY_worker_niceness"
 
 
 class WorkerLost(RuntimeError):
@@ -129,6 +132,11 @@ def ensure_ray(collector_cfg: DictConfig) -> None:
         from .collection import available_cores
 
         options["num_cpus"] = available_cores()
+        # Ray starts its workers 15 nice levels below the driver, so that the raylet stays
+        # responsive; here they are the simulators the learner waits for, and on a busy machine
+        # they starved (measured: workers at 19 beside a learner at 5). Same priority as the
+        # learner, unless the user set the variable.
+        os.environ.setdefault(RAY_WORKER_NICENESS_VAR, "0")
     ray.init(**options)
 
 
