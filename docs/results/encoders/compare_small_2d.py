@@ -8,6 +8,8 @@ frames, and the mean field. Needs the field stores of recipes/collect_fields.py 
 import argparse
 import json
 import subprocess
+import tempfile
+from pathlib import Path
 
 import torch
 
@@ -23,10 +25,10 @@ PCA_COMPONENTS = 128  # the encoders' latent size
 def _encoder_at(commit: str, name: str):
     blob = subprocess.run(["git", "show", f"{commit}:fsc_torchrl/features/pretrained/{name}"], check=True,
                           capture_output=True).stdout
-    path = f"/tmp/{commit}_{name}"
-    with open(path, "wb") as f:
-        f.write(blob)
-    return load_autoencoder(path).eval()
+    with tempfile.TemporaryDirectory() as tmp:  # load_autoencoder reads a file
+        path = Path(tmp) / name
+        path.write_bytes(blob)
+        return load_autoencoder(path)
 
 
 def main():
@@ -39,7 +41,7 @@ def main():
     out = {}
     for family, envs in FAMILIES.items():
         name = f"{family}_small.pt"
-        now, before = load_autoencoder(PACKAGE_DIR / name).eval(), _encoder_at(args.before, name)
+        now, before = load_autoencoder(PACKAGE_DIR / name), _encoder_at(args.before, name)
         stores = [FieldStore.open(f"{args.fields}/{e}_small") for e in envs]
         train = torch.cat([torch.from_numpy(s.load("train")) for s in stores])
         mean = mean_field(train)
