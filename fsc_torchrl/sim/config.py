@@ -27,7 +27,7 @@ class Face(IntEnum):
 
 
 BOUNDARY_TYPES = tuple(face.name.lower() for face in Face)
-SCHEDULES = ("auto", "env_parallel", "particle_parallel")
+SCHEDULES = ("auto", "env_parallel", "private_grids", "particle_parallel")
 RIGID_COUPLINGS = ("shared", "two_phase")
 
 
@@ -213,9 +213,13 @@ class SolverConfig:
         an unstable env is frozen (no longer stepped) and reported until it is reset.
     schedule:
         ``"env_parallel"`` (one thread per env runs all substeps of a control step with plain
-        scatter, the fastest CPU schedule), ``"particle_parallel"`` (one launch per phase,
-        atomic scatter over all envs' particles, for GPUs), or ``"auto"`` (the first on CPU,
-        the second on GPU).
+        scatter, the fastest CPU schedule when there are at least as many envs as threads),
+        ``"private_grids"`` (CPU, fewer envs than threads: each env's particles split between
+        threads, each scattering into its own copy of the grid), ``"particle_parallel"`` (one
+        launch per phase, atomic scatter over all envs' particles, for GPUs), or ``"auto"``
+        (GPU: ``particle_parallel``; CPU: ``private_grids`` for fewer large envs than threads
+        with ``rigid_coupling="shared"``, else ``env_parallel``; see
+        :func:`fsc_torchrl.sim.solver.resolve_schedule`).
     rigid_coupling:
         How rigid bodies and fluid share the grid: ``"shared"`` (one velocity field for all,
         plain MPM; the benchmark tasks are tuned for it) or ``"two_phase"`` (bodies carry their

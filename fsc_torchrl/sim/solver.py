@@ -9,6 +9,16 @@ one particle or grid node is written once, as Taichi functions, and run by one o
     (drivers, emission, P2G, grid update, G2P, shape matching) with plain read-modify-write
     scatter. One launch per control step, no float atomics, deterministic (the fastest on a
     CPU, where atomics in P2G cost several times more).
+``private_grids`` (CPU, fewer envs than threads)
+    one launch per substep; each env's particles are dealt in blocks to ``grid_copies``
+    threads, each scattering with plain read-modify-write into its own copy of the env's grid;
+    one pass over the box of touched nodes sums the copies (zeroing them: the clear costs
+    nothing more) and updates the grid; G2P is parallel over the same blocks. Drivers, spouts
+    and rigid projection run serially per env. Deterministic (fixed blocks, fixed summation
+    order, particles leaving the fluid region are returned to the pool in index order, as in
+    ``env_parallel``), and equal to ``env_parallel`` up to float rounding. A single large env
+    then uses every core; ``rigid_coupling="shared"`` only (``two_phase`` fluid particles read
+    the bodies' complete volume on the grid while they scatter).
 ``particle_parallel`` (GPU)
     one launch per phase and substep, each parallel over all envs' particles or nodes, with
     atomic scatter.
@@ -47,7 +57,7 @@ import taichi as ti
 from .boundary import DomainBoundary
 from .colliders import Colliders
 from .config import SolverConfig
-from .coupling import COUPLINGS
+from .coupling import COUPLINGS, SharedCoupling
 from .drivers import Drivers
 from .materials import Material, fixed_corotated_kirchhoff_stress, fluid_kirchhoff_stress
 from .particles import Particles
@@ -61,6 +71,13 @@ from .stencil import APIC_D_INV_CELLS, interior_quadratic_stencil
 from .walls import MovingWalls
 
 ENV_LOOP_MIN_ITERATIONS = 2048
+#: ``schedule="auto"`` on the CPU picks ``private_grids`` when there are fewer envs than threads
+#: and each env has at least this many particles (below it the extra launches and the summing
+#: pass cost more than the second thread saves; docs/benchmark/README.md)
+PRIVATE_GRIDS_MIN_PARTICLES = 8000
+#: ``private_grids`` deals an env's particles to its threads in blocks of this many (a block's
+#: particles are neighbours in memory; dealing them round-robin balances the active ones)
+PRIVATE_BLOCK = 64
 J_MIN = 0.05  # floor on the fluid volume ratio: keeps the pressure finite under extreme compression
 
 
@@ -69,6 +86,26 @@ def env_loop_stride(num_envs: int) -> int:
     about 600 chunks (docs/design/measurements.md), so env-parallel loops run
     ``num_envs * stride`` iterations and work on every ``stride``-th one."""
     return max(1, -(-ENV_LOOP_MIN_ITERATIONS // num_envs))
+
+
+def resolve_schedule(schedule: str, *, is_gpu: bool, num_envs: int, threads: Optional[int], capacity: int,
+                     coupling: str) -> str:
+    """The schedule a solver runs for ``SolverConfig.schedule`` (see the module docstring):
+    ``auto`` resolved for the machine and the scene; ``private_grids`` refused where it cannot run."""
+    if schedule == "auto":
+        if is_gpu:
+            return "particle_parallel"
+        if (threads or 1) > num_envs and capacity >= PRIVATE_GRIDS_MIN_PARTICLES and coupling == "shared":
+            return "private_grids"
+        return "env_parallel"
+    if schedule == "private_grids":
+        if is_gpu:
+            raise ValueError("schedule='private_grids' is a CPU schedule; on a GPU use 'particle_parallel' (or 'auto')")
+        if coupling != "shared":
+            raise ValueError(f"schedule='private_grids' needs rigid_coupling='shared', got rigid_coupling={coupling!r} "
+                             "(two_phase fluid reads the bodies' whole volume on the grid while it scatters); "
+                             "use 'env_parallel' or 'auto'")
+    return schedule
 
 
 def _is_bad(x):
@@ -113,10 +150,10 @@ class MPMSolver:
         self.dt, self.substeps = config.dt, config.substeps
         self.gravity = config.gravity_vector(d)
         self._check_time_step()
-        self.schedule = config.schedule
-        if self.schedule == "auto":
-            self.schedule = "particle_parallel" if runtime.is_gpu else "env_parallel"
         self.arch, self.threads = runtime.arch, runtime.threads
+        coupling = config.rigid_coupling if layout.n_body_particles > 0 else "shared"  # no bodies: nothing to split
+        self.schedule = resolve_schedule(config.schedule, is_gpu=runtime.is_gpu, num_envs=self.num_envs,
+                                         threads=self.threads, capacity=layout.capacity, coupling=coupling)
         self.env_stride = env_loop_stride(self.num_envs)
 
         self.p = Particles(layout, self.num_envs)
@@ -135,7 +172,6 @@ class MPMSolver:
         # offsets in cells that is affine_scale * sum_i w_i v_i (off_i - fx)
         self.affine_scale = APIC_D_INV_CELLS * self.inv_dx  # 1/m
         self.boundary = DomainBoundary(layout, self.walls, config.max_grid_speed)
-        coupling = config.rigid_coupling if layout.n_body_particles > 0 else "shared"  # no bodies: nothing to split
         self.coupling = COUPLINGS[coupling](self.gv, self.gm, self.p, self.boundary, self.dx, self.affine_scale)
         self.unstable_flag = ti.field(ti.i32, shape=self.num_envs)
         # env_parallel: per env the box [box_lo, box_end) of nodes the last P2G touched; every
@@ -161,6 +197,8 @@ class MPMSolver:
         self.v_limit = config.instability_speed
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
         self._loaded = np.zeros(self.num_envs, dtype=bool)
+        if self.schedule == "private_grids":
+            self._allocate_private_grids()
 
     def _check_time_step(self) -> None:
         cfl = self.layout.fluid.sound_speed * self.dt / self.dx
@@ -196,11 +234,17 @@ class MPMSolver:
 
     @ti.func
     def _p2g(self, b, p, atomic: ti.template()):
+        return self._p2g_into(self.coupling, b, b, p, atomic)
+
+    @ti.func
+    def _p2g_into(self, coupling: ti.template(), row, b, p, atomic: ti.template()):
+        """P2G of particle ``p`` of env ``b`` into row ``row`` of ``coupling``'s grid fields
+        (the env's own row, or with ``private_grids`` its thread's copy); returns the stencil's base."""
         x, v, m, c = self.p.x[b, p], self.p.v[b, p], self.p.mass[b, p], self.p.C[b, p]
         mat = self.p.mat[b, p]
         base, fx, w = interior_quadratic_stencil(x * self.inv_dx)
         stress = self._stress_impulse(b, p, mat, c)
-        self.coupling.scatter(b, p, mat, v, m, c, base, fx, w, stress, atomic)
+        coupling.scatter(row, p, mat, v, m, c, base, fx, w, stress, atomic)
         return base
 
     @ti.func
@@ -253,7 +297,7 @@ class MPMSolver:
             self.unstable_flag[b] = 1
 
     @ti.func
-    def _store_or_free(self, b, p, x, v, c, keep, atomic: ti.template()):
+    def _store_or_park(self, b, p, x, v, c, keep):
         if keep:
             self.p.x[b, p] = x
             self.p.v[b, p] = v
@@ -261,10 +305,17 @@ class MPMSolver:
         else:
             self.p.x[b, p] = ti.Vector(self.park)
             self.p.v[b, p] = ti.Vector.zero(ti.f32, self.dim)
-            self.p.push_free(b, p, atomic)
 
     @ti.func
     def _g2p(self, b, p, atomic: ti.template()):
+        """G2P of particle ``p``; a fluid particle that left goes back to the pool."""
+        if not self._g2p_keep(b, p):
+            self.p.push_free(b, p, atomic)
+
+    @ti.func
+    def _g2p_keep(self, b, p):
+        """G2P of particle ``p``: 1 if it stays, 0 if it is fluid that left (parked, still
+        to be returned to the pool by the caller)."""
         x = self.p.x[b, p]
         mat = self.p.mat[b, p]
         base, fx, w = interior_quadratic_stencil(x * self.inv_dx)
@@ -276,7 +327,8 @@ class MPMSolver:
         keep = keep & self._inside_fluid_region(mat, x)
         self._push_out_of_solids(b, mat, x, v)
         self._check_stability(b, x, v)
-        self._store_or_free(b, p, x, v, c, keep, atomic)
+        self._store_or_park(b, p, x, v, c, keep)
+        return keep
 
     # ---------------------------------------------------------------------------------------
     # schedule 1: one thread per env, all substeps in one launch (CPU)
@@ -353,7 +405,146 @@ class MPMSolver:
                     self.spouts.settle(b)
 
     # ---------------------------------------------------------------------------------------
-    # schedule 2: one launch per phase, parallel over all envs' particles (GPU)
+    # schedule 2: each env's particles split between threads, one grid copy each (CPU)
+    # ---------------------------------------------------------------------------------------
+    def _allocate_private_grids(self) -> None:
+        """The threads' grid copies (zero between substeps), their boxes of touched nodes and
+        the per-block lists of particles leaving the fluid in G2P."""
+        b, d = self.num_envs, self.dim
+        self.grid_copies = max(2, -(-self.threads // b))  # per env; 2 at least, so that the split is always exercised
+        rows = b * self.grid_copies
+        self.copy_v = ti.Vector.field(d, ti.f32, shape=(rows,) + self.res)
+        self.copy_m = ti.field(ti.f32, shape=(rows,) + self.res)
+        self.copy_coupling = SharedCoupling(self.copy_v, self.copy_m, self.p, self.boundary, self.dx, self.affine_scale)
+        self.copy_lo = ti.Vector.field(d, ti.i32, shape=rows)
+        self.copy_end = ti.Vector.field(d, ti.i32, shape=rows)
+        self.n_blocks = -(-self.capacity // PRIVATE_BLOCK)
+        self.blocks_per_copy = -(-self.n_blocks // self.grid_copies)
+        self.copy_stride = env_loop_stride(rows)
+        self.slab_stride = env_loop_stride(b * self.res[0])
+        self.leaving = ti.field(ti.i32, shape=(b, self.n_blocks * PRIVATE_BLOCK))  # per block: its leaving particles
+        self.leaving_count = ti.field(ti.i32, shape=(b, self.n_blocks))
+        self.stepping = ti.field(ti.i32, shape=b)  # 1: stable when this control step began
+
+    @ti.func
+    def _copy_block_range(self, copy, k):
+        """Particles ``[start, stop)`` of the ``k``-th block dealt to ``copy`` (empty past the end)."""
+        block = copy + k * self.grid_copies
+        start = ti.min(block * PRIVATE_BLOCK, self.capacity)
+        return block, start, ti.min(start + PRIVATE_BLOCK, self.capacity)
+
+    @ti.func
+    def _private_p2g(self, b, copy):
+        row = b * self.grid_copies + copy
+        lo = ti.Vector(self.res, ti.i32)
+        end = ti.Vector.zero(ti.i32, self.dim)
+        for k in range(self.blocks_per_copy):
+            _, start, stop = self._copy_block_range(copy, k)
+            for p in range(start, stop):
+                if self.p.active[b, p]:
+                    base = self._p2g_into(self.copy_coupling, row, b, p, False)
+                    lo = ti.min(lo, base)
+                    end = ti.max(end, base + 3)
+        self.copy_lo[row], self.copy_end[row] = lo, end  # lo > end: none touched (an empty box)
+
+    @ti.func
+    def _private_g2p(self, b, copy):
+        for k in range(self.blocks_per_copy):
+            block, start, stop = self._copy_block_range(copy, k)
+            n = 0
+            for p in range(start, stop):
+                if p < self.n_body_particles or (p >= self.free_start and self.p.active[b, p]):
+                    if not self._g2p_keep(b, p):
+                        self.leaving[b, start + n] = p
+                        n += 1
+            if block < self.n_blocks:
+                self.leaving_count[b, block] = n
+
+    @ti.func
+    def _reduce_node(self, b, node):
+        """Sum the env's grid copies at ``node`` into its grid (zeroing them) and update it."""
+        mv = ti.Vector.zero(ti.f32, self.dim)
+        m = 0.0
+        for copy in ti.static(range(self.grid_copies)):
+            row = b * self.grid_copies + copy
+            mv += self.copy_v[row, node]
+            m += self.copy_m[row, node]
+            self.copy_v[row, node] = ti.Vector.zero(ti.f32, self.dim)
+            self.copy_m[row, node] = 0.0
+        self.gv[b, node] = mv
+        self.gm[b, node] = m
+        self._grid_node(b, node)
+
+    @ti.func
+    def _reduce_slab(self, b, i):
+        """:meth:`_reduce_node` on the nodes with first index ``i`` inside the box the env's
+        copies touched (G2P reads no node outside it; the copies are zero there)."""
+        lo = ti.Vector(self.res, ti.i32)
+        end = lo
+        for copy in range(self.grid_copies):
+            row = b * self.grid_copies + copy
+            lo, end = self._box_union(lo, end, self.copy_lo[row], self.copy_end[row])
+        if i >= lo[0] and i < end[0]:
+            if ti.static(self.dim == 2):
+                for j in range(lo[1], end[1]):
+                    self._reduce_node(b, ti.Vector([i, j]))
+            else:
+                for j in range(lo[1], end[1]):
+                    for k in range(lo[2], end[2]):
+                        self._reduce_node(b, ti.Vector([i, j, k]))
+
+    @ti.kernel
+    def _substep_private(self, s: ti.i32):
+        ti.loop_config(serialize=True)
+        for b in range(self.num_envs):
+            if s == 0:
+                self.stepping[b] = 1 - self.unstable_flag[b]
+            if self.stepping[b]:
+                self.walls.update(b)
+                self.drivers.update(b)
+                self.drivers.place_all(b)
+                self.spouts.emit(b, s)
+        ti.loop_config(block_dim=1)
+        for i in range(self.num_envs * self.grid_copies * self.copy_stride):
+            if i % self.copy_stride == 0:
+                b, copy = (i // self.copy_stride) // self.grid_copies, (i // self.copy_stride) % self.grid_copies
+                if self.stepping[b]:
+                    self._private_p2g(b, copy)
+        ti.loop_config(block_dim=1)
+        for i in range(self.num_envs * self.res[0] * self.slab_stride):
+            if i % self.slab_stride == 0:
+                b, slab = (i // self.slab_stride) // self.res[0], (i // self.slab_stride) % self.res[0]
+                if self.stepping[b]:
+                    self._reduce_slab(b, slab)
+        ti.loop_config(block_dim=1)
+        for i in range(self.num_envs * self.grid_copies * self.copy_stride):
+            if i % self.copy_stride == 0:
+                b, copy = (i // self.copy_stride) // self.grid_copies, (i // self.copy_stride) % self.grid_copies
+                if self.stepping[b]:
+                    self._private_g2p(b, copy)
+        ti.loop_config(serialize=True)
+        for b in range(self.num_envs):
+            if self.stepping[b]:
+                for block in range(self.n_blocks):  # to the pool in index order, as env_parallel does
+                    for n in range(self.leaving_count[b, block]):
+                        self.p.push_free(b, self.leaving[b, block * PRIVATE_BLOCK + n], False)
+                self.bodies.project_all(b)
+
+    @ti.kernel
+    def _settle_private(self):
+        ti.loop_config(serialize=True)
+        for b in range(self.num_envs):
+            if self.stepping[b]:
+                self.spouts.settle(b)
+
+    def _advance_private_grids(self):
+        for s in range(self.substeps):
+            self._substep_private(s)
+        if self.spouts.n:
+            self._settle_private()
+
+    # ---------------------------------------------------------------------------------------
+    # schedule 3: one launch per phase, parallel over all envs' particles (GPU)
     # ---------------------------------------------------------------------------------------
     @ti.kernel
     def _pp_kinematics(self, s: ti.i32):
@@ -478,6 +669,8 @@ class MPMSolver:
             raise RuntimeError(f"envs {np.flatnonzero(~self._loaded).tolist()} were never reset")
         if self.schedule == "env_parallel":
             self._advance_env_parallel()
+        elif self.schedule == "private_grids":
+            self._advance_private_grids()
         else:
             self._advance_particle_parallel()
         self.steps += 1
@@ -550,7 +743,7 @@ class MPMSolver:
         ``out`` may be a preallocated contiguous float32 array or tensor of that shape (a torch
         tensor on the simulation's device is written in place); otherwise a NumPy array is
         returned."""
-        return self.sampler.sample(self.schedule == "env_parallel", out)
+        return self.sampler.sample(self.schedule != "particle_parallel", out)  # one thread per env: no atomics
 
     def render(self, width: int = 256) -> np.ndarray:
         """RGB frames ``[num_envs, H, W, 3]`` uint8 (2D: the scene; 3D: a front view)."""
