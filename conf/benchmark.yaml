@@ -18,7 +18,9 @@ max_warmup_steps: 400 # cap on the automatic warm-up
 out: null             # optional JSON path (relative to the current directory)
 arch: cpu             # cpu | cuda | gpu | auto
 threads: null         # CPU worker threads; null: all cores available to the process
-schedule: auto        # auto | env_parallel | particle_parallel
+schedule: auto        # auto | env_parallel | private_grids | particle_parallel (fsc_torchrl.sim.SolverConfig)
+recycle: true         # scenes with a spout: fluid leaving the fluid region returns to the pool; false: none
+                      # leaves, the pool empties and every pool particle is simulated (the full load)
 seed: 0               # initial states and spoon actions
 policy: random        # env benchmark: random | heuristic (the task's scripted controller; on balance
                       # it keeps the body up, so the spout's fluid stays in flight)

@@ -44,6 +44,8 @@ def run(cfg: DictConfig) -> dict:
 
         if cfg.schedule != "auto":
             raise ValueError(f"schedule={cfg.schedule!r} is for scenes; an env uses its task's schedule")
+        if cfg.recycle is not True:
+            raise ValueError(f"recycle={cfg.recycle!r} is for scenes (scene=paper3d); an env recycles as its task does")
         options = {k: v for k, v in OmegaConf.to_container(cfg.env, resolve=True).items() if k != "task"}
         return benchmark_env(HydraConfig.get().runtime.choices["env"], options=options, policy=cfg.policy, **common)
     if cfg.policy != "random":
@@ -51,7 +53,8 @@ def run(cfg: DictConfig) -> dict:
                          f"of its spec")
     from fsc_torchrl.sim.benchmark import benchmark_scene
 
-    return benchmark_scene(cfg.scene, max_warmup_steps=cfg.max_warmup_steps, schedule=cfg.schedule, **common)
+    return benchmark_scene(cfg.scene, max_warmup_steps=cfg.max_warmup_steps, schedule=cfg.schedule,
+                           recycle=cfg.recycle, **common)
 
 
 def write_result(result: dict, out) -> None:

@@ -227,6 +227,9 @@ def test_benchmark_result_lays_out_the_required_keys_then_the_extras():
     (["env=scoop_balls", "schedule=particle_parallel"], "schedule='particle_parallel'"),
     (["env=balance_ball", "policy=greedy"], "unknown policy='greedy'"),
     (["scene=paper3d", "policy=heuristic"], "policy='heuristic' is for envs"),
+    (["scene=small2d", "recycle=false"], "recycle=false is for scenes with a spout; scene 'small2d'"),
+    (["scene=paper3d", "recycle=maybe"], "recycle must be true or false, got recycle='maybe'"),
+    (["env=balance_ball", "recycle=false"], "recycle=False is for scenes"),
 ])
 def test_benchmark_recipe_names_the_bad_option_before_simulating(tmp_path, monkeypatch, args, message):
     # in-process through Hydra's compose (a subprocess per case cost ~15 s of imports); Taichi
@@ -364,3 +367,12 @@ def test_env_benchmark_with_the_heuristic_keeps_the_balance_pool_in_flight():
     assert result["policy"] == "heuristic" and result["episodes_ended"] == 0  # the ball stays up
     assert result["pool_per_env"] == 2500 and all(0 < n <= 2500 for n in result["active_fluid_per_env"])
     assert result["observation_dim"] == 17 and result["fluid_velocity_shape"] == [3, 40, 24, 16]
+
+
+def test_scene_benchmark_without_recycling_simulates_the_whole_pool():
+    from fsc_torchrl.sim.benchmark import benchmark_scene
+
+    result = benchmark_scene("paper3d", quality=0.5, steps=1, recycle=False, max_warmup_steps=60, fast_compile=True)
+    assert result["recycle"] is False
+    assert result["active_fluid_per_env"] == [result["pool_per_env"]] == [2500]  # the pool emptied: all in the domain
+    assert result["warmup_steps"] < 60  # it stopped because the pool was empty, not at the cap

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fsc_torchrl.sim import Domain, FluidMaterial, MPMSolver, SceneBuilder, SolverConfig
-from fsc_torchrl.sim.solver import PRIVATE_GRIDS_MIN_PARTICLES, resolve_schedule
+from fsc_torchrl.sim.solver import LARGE_ENV_PARTICLES, resolve_schedule
 
 from test_solver import mixed_scene, run, spoon_commands
 
@@ -96,7 +96,7 @@ def test_private_grids_is_deterministic_and_freezes_an_exploding_env():
 
 
 def test_auto_schedule_and_private_grids_refusals():
-    big, small = PRIVATE_GRIDS_MIN_PARTICLES, PRIVATE_GRIDS_MIN_PARTICLES - 1
+    big, small = LARGE_ENV_PARTICLES, LARGE_ENV_PARTICLES - 1
     common = {"is_gpu": False, "coupling": "shared"}
     assert resolve_schedule("auto", num_envs=1, threads=2, capacity=big, **common) == "private_grids"
     assert resolve_schedule("auto", num_envs=2, threads=2, capacity=big, **common) == "env_parallel"

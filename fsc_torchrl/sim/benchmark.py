@@ -24,7 +24,8 @@ first step), ``unstable_envs`` and ``fast_compile``.
 
 The scene benchmark adds ``quality`` (the scene's resolution factor) and
 ``active_particles_per_env``, the mean number of particles simulated when timing started; scenes
-with a spout also ``active_fluid_per_env`` and ``pool_per_env``. Scenes with a driver (the spoon)
+with a spout also ``active_fluid_per_env``, ``pool_per_env`` and ``recycle`` (false: no fluid
+leaves, the whole pool is simulated). Scenes with a driver (the spoon)
 get a new random action in [-1, 1]^3 every step, as a policy would send; scenes with a spout are
 warmed up until the pool has filled (the number of active fluid particles stops growing), so
 that the timed steps simulate the full fluid load rather than an emptier start.
@@ -212,13 +213,16 @@ def check_quality(quality) -> Optional[float]:
 
 def benchmark_scene(name: str, *, num_envs: int = 1, steps: int = 50, warmup_steps: Optional[int] = None,
                     max_warmup_steps: int = 400, schedule: str = "auto", quality=None, seed: int = 0,
-                    arch: str = "cpu", threads: Optional[int] = None, fast_compile: bool = False) -> dict:
+                    arch: str = "cpu", threads: Optional[int] = None, fast_compile: bool = False,
+                    recycle: bool = True) -> dict:
     """Time ``steps`` control steps of scene ``name`` (a key of
     :data:`~fsc_torchrl.sim.scenes.SCENES`) on ``num_envs`` envs; see the module docstring.
 
     ``warmup_steps=None`` warms up automatically (spout scenes: until the pool has filled, at most
     ``max_warmup_steps``; others: :data:`DEFAULT_WARMUP` steps). ``quality`` replaces the scene's
-    resolution factor. Every option is checked, raising a ValueError naming the bad value, before
+    resolution factor. ``recycle=False`` (spout scenes only) keeps all fluid in the domain, so
+    the warm-up empties the pool and the timed steps simulate every pool particle (result key
+    ``recycle``). Every option is checked, raising a ValueError naming the bad value, before
     Taichi is initialised (``arch``, ``threads``, ``fast_compile``: :func:`init_taichi`).
     """
     spec = get_scene(name)
@@ -230,6 +234,12 @@ def benchmark_scene(name: str, *, num_envs: int = 1, steps: int = 50, warmup_ste
     factor = check_quality(quality)
     if factor is not None:
         spec = spec.with_quality(factor)
+    if not isinstance(recycle, bool):
+        raise ValueError(f"recycle must be true or false, got recycle={recycle!r}")
+    if not recycle:
+        if not spec.has_spout:
+            raise ValueError(f"recycle=false is for scenes with a spout; scene {name!r} has none")
+        spec = spec.without_recycling()
     config = spec.solver_config(schedule)  # checks the schedule and the quality's time step
     rng = np.random.default_rng(seed)
     built = [spec.build(rng) for _ in range(num_envs)]  # NumPy only: a bad quality fails here
@@ -251,7 +261,8 @@ def benchmark_scene(name: str, *, num_envs: int = 1, steps: int = 50, warmup_ste
         return n
 
     timing = time_steps(step, steps, num_envs=num_envs, warm_up=warm_up)
-    return benchmark_result(name, solver, timing, fast_compile=fast_compile, quality=spec.quality, **counts)
+    extras = {"recycle": recycle} if spec.has_spout else {}
+    return benchmark_result(name, solver, timing, fast_compile=fast_compile, quality=spec.quality, **extras, **counts)
 
 
 def particle_counts(spec, solver: MPMSolver) -> dict:

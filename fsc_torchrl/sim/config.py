@@ -220,6 +220,13 @@ class SolverConfig:
         (GPU: ``particle_parallel``; CPU: ``private_grids`` for fewer large envs than threads
         with ``rigid_coupling="shared"``, else ``env_parallel``; see
         :func:`fsc_torchrl.sim.solver.resolve_schedule`).
+    sort_every:
+        Control steps between sorts of each env's fluid by grid cell (an env on its own step
+        count since its reset; :meth:`~fsc_torchrl.sim.particles.Particles.sort_pool`): keeps
+        particles that are neighbours in space neighbours in memory, which P2G and G2P need to
+        hit the cache. 0: never; None: every ``solver.AUTO_SORT_EVERY`` steps for envs of at
+        least ``solver.LARGE_ENV_PARTICLES`` particles, never for smaller ones. The order of
+        particles changes float sums, not the physics.
     rigid_coupling:
         How rigid bodies and fluid share the grid: ``"shared"`` (one velocity field for all,
         plain MPM; the benchmark tasks are tuned for it) or ``"two_phase"`` (bodies carry their
@@ -234,6 +241,7 @@ class SolverConfig:
     instability_speed: float = 100.0
     schedule: str = "auto"
     rigid_coupling: str = "shared"
+    sort_every: Optional[int] = None
 
     def __post_init__(self):
         _check_positive("SolverConfig.dt", self.dt)
@@ -244,6 +252,9 @@ class SolverConfig:
         _check_positive("SolverConfig.instability_speed", self.instability_speed)
         if self.schedule not in SCHEDULES:
             raise ValueError(f"unknown schedule {self.schedule!r}; valid: {SCHEDULES}")
+        if self.sort_every is not None and (isinstance(self.sort_every, bool) or not isinstance(self.sort_every, int)
+                                            or self.sort_every < 0):
+            raise ValueError(f"SolverConfig.sort_every must be an integer >= 0 or None, got {self.sort_every!r}")
         if self.rigid_coupling not in RIGID_COUPLINGS:
             raise ValueError(f"unknown rigid_coupling {self.rigid_coupling!r}; valid: {RIGID_COUPLINGS}")
         if self.gravity is not None:

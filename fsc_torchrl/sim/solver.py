@@ -23,6 +23,9 @@ one particle or grid node is written once, as Taichi functions, and run by one o
     one launch per phase and substep, each parallel over all envs' particles or nodes, with
     atomic scatter.
 
+Every ``SolverConfig.sort_every`` control steps (auto: large envs only) an env's fluid is
+reordered by grid cell (:meth:`~.particles.Particles.sort_pool`), whatever the schedule.
+
 MLS-MPM (Hu et al. 2018) with quadratic B-splines and APIC transfer; substep order: drivers,
 walls and spouts move; clear grid; P2G; grid update (gravity, walls); G2P; rigid projection.
 (``env_parallel`` clears and updates only the box of nodes its particles touch.)
@@ -71,10 +74,13 @@ from .stencil import APIC_D_INV_CELLS, interior_quadratic_stencil
 from .walls import MovingWalls
 
 ENV_LOOP_MIN_ITERATIONS = 2048
-#: ``schedule="auto"`` on the CPU picks ``private_grids`` when there are fewer envs than threads
-#: and each env has at least this many particles (below it the extra launches and the summing
-#: pass cost more than the second thread saves; docs/benchmark/README.md)
-PRIVATE_GRIDS_MIN_PARTICLES = 8000
+#: envs of at least this many particles are "large": ``schedule="auto"`` runs them with
+#: ``private_grids`` on the CPU when there are fewer envs than threads (below it the extra
+#: launches and the summing pass cost more than the second thread saves), and
+#: ``sort_every=None`` sorts their fluid every :data:`AUTO_SORT_EVERY` control steps (smaller
+#: envs stay in cache); docs/benchmark/README.md
+LARGE_ENV_PARTICLES = 8000
+AUTO_SORT_EVERY = 10
 #: ``private_grids`` deals an env's particles to its threads in blocks of this many (a block's
 #: particles are neighbours in memory; dealing them round-robin balances the active ones)
 PRIVATE_BLOCK = 64
@@ -95,7 +101,7 @@ def resolve_schedule(schedule: str, *, is_gpu: bool, num_envs: int, threads: Opt
     if schedule == "auto":
         if is_gpu:
             return "particle_parallel"
-        if (threads or 1) > num_envs and capacity >= PRIVATE_GRIDS_MIN_PARTICLES and coupling == "shared":
+        if (threads or 1) > num_envs and capacity >= LARGE_ENV_PARTICLES and coupling == "shared":
             return "private_grids"
         return "env_parallel"
     if schedule == "private_grids":
@@ -156,7 +162,10 @@ class MPMSolver:
                                          threads=self.threads, capacity=layout.capacity, coupling=coupling)
         self.env_stride = env_loop_stride(self.num_envs)
 
-        self.p = Particles(layout, self.num_envs)
+        self.sort_every = config.sort_every
+        if self.sort_every is None:
+            self.sort_every = AUTO_SORT_EVERY if layout.capacity >= LARGE_ENV_PARTICLES else 0
+        self.p = Particles(layout, self.num_envs, sortable=self.sort_every > 0)
         self.colliders = Colliders(layout)
         self.walls = MovingWalls(layout, self.num_envs, self.dt)
         self.drivers = Drivers(layout, self.num_envs, self.dt, self.p)
@@ -674,6 +683,10 @@ class MPMSolver:
         else:
             self._advance_particle_parallel()
         self.steps += 1
+        if self.sort_every:
+            due = np.flatnonzero(self.steps % self.sort_every == 0)  # each env on its own clock
+            if due.size:
+                self.p.sort_pool(due)
 
     def _array(self, name, value, shape, dtype=np.float32):
         """Commands: a NumPy array (checked: shape, finite) or a contiguous framework tensor of
@@ -760,4 +773,5 @@ class MPMSolver:
             "num_envs": self.num_envs, "capacity": self.capacity, "bodies": len(self.layout.bodies),
             "drivers": len(self.layout.drivers), "schedule": self.schedule,
             "rigid_coupling": self.coupling.name, "arch": self.arch, "threads": self.threads,
+            "sort_every": self.sort_every,
         }

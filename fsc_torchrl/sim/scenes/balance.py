@@ -1,7 +1,7 @@
 """The authors' 3D balance scene, with bodies of any of the balance shapes."""
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
@@ -96,6 +96,11 @@ class BalanceScene(SceneSpec):
     @property
     def dx(self) -> float:
         return self.base_dx / self.quality
+
+    def without_recycling(self) -> "BalanceScene":
+        """This scene with the fluid region as large as the domain: no fluid ever leaves, so the
+        spout empties the pool and every pool particle is simulated (the benchmark's full load)."""
+        return replace(self, fluid_region=((0.0, 0.0, 0.0), tuple(self.size)))
 
     @property
     def n_pool(self) -> int:
