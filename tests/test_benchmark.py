@@ -24,9 +24,9 @@ KEYS = {"scene", "num_envs", "substeps_per_step", "particles_per_env", "grid", "
 #: every key of a scene result (no spout) and of an env result, as the recipe has always written them
 TIMING_KEYS = ["ms_per_step", "env_steps_per_s", "ms_per_step_median", "ms_per_step_min", "ms_per_env_step",
                "cpu_per_wall", "steps", "warmup_steps", "compile_s"]
-SCENE_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "dt", "quality", "unstable_envs", "fast_compile",
+SCENE_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "sort_every", "dt", "quality", "unstable_envs", "fast_compile",
                                                "active_particles_per_env"}
-ENV_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "dt", "quality", "unstable_envs", "fast_compile", "env",
+ENV_RESULT_KEYS = KEYS | set(TIMING_KEYS) | {"schedule", "sort_every", "dt", "quality", "unstable_envs", "fast_compile", "env",
                                              "observation_dim", "fluid_velocity_shape", "episodes_ended", "policy",
                                              "active_particles_per_env"}
 
@@ -207,7 +207,7 @@ def test_benchmark_result_lays_out_the_required_keys_then_the_extras():
     solver = SimpleNamespace(num_envs=2, config=SimpleNamespace(substeps=20, dt=4e-4),
                              layout=SimpleNamespace(capacity=6679), unstable=np.array([False, True]),
                              describe=lambda: {"grid": (64, 64), "arch": "cpu", "threads": 1,
-                                               "schedule": "env_parallel"})
+                                               "schedule": "env_parallel", "sort_every": 0})
     timing = time_steps(_counting_step({"step": 0}, seconds=0.0), 2, num_envs=2, warm_up=0, sync=lambda: None)
     result = benchmark_result("small2d", solver, timing, fast_compile=True, quality=1.0)
     assert set(result) == SCENE_RESULT_KEYS - {"active_particles_per_env"}

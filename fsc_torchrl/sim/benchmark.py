@@ -19,7 +19,7 @@ steps), ``env_steps_per_s = num_envs * 1000 / ms_per_step``; ``ms_per_step_media
 ``ms_per_step / num_envs`` and ``cpu_per_wall`` is the CPU time of the process over the wall
 time of the timed loop: the number of busy threads on average, 1.0 when the work ran serially.
 ``particles_per_env`` is the particle capacity per env (bodies, drivers, fluid and a spout's
-pool). Further extras: ``schedule``, ``dt``, ``steps``, ``warmup_steps``, ``compile_s`` (the
+pool). Further extras: ``schedule``, ``sort_every`` (the solver's fluid sort interval, 0: off), ``dt``, ``steps``, ``warmup_steps``, ``compile_s`` (the
 first step), ``unstable_envs`` and ``fast_compile``.
 
 The scene benchmark adds ``quality`` (the scene's resolution factor) and
@@ -142,6 +142,7 @@ def benchmark_result(name: str, solver: MPMSolver, timing: dict, *, fast_compile
         "arch": info["arch"],
         "threads": info["threads"],
         "schedule": info["schedule"],
+        "sort_every": info["sort_every"],
         "dt": solver.config.dt,
         "steps": timing["steps"],
         "warmup_steps": timing["warmup_steps"],
