@@ -53,6 +53,7 @@ env:
   - 2.2
   initial_outflux: 0.0
   ball_density: 4.0
+  rigid_coupling: shared
 algo:
   name: two_step_sd3
   family: deterministic
@@ -78,7 +79,7 @@ fedg:
   - 1.0
   - 1.0
   batch_per_buffer: false
-  subgoal_atol: 0.0
+  subgoal_atol: null
   subgoal_terminates: false
 features:
   kind: pooled
@@ -88,6 +89,13 @@ features:
   drop_field: false
 logger:
   backend: csv
+collector:
+  backend: local
+  mode: auto
+  num_envs: 8
+  frames_per_batch: 400
+  total_frames: 150000
+  init_random_frames: 8000
 env_name: balance_ball
 seed: 0
 run_dir: outputs/balance_fedg/balance_ball/fedg_on/seed0
@@ -98,12 +106,6 @@ threads: null
 torch_threads: 1
 fast_compile: false
 progress_bar: false
-collector:
-  mode: auto
-  num_envs: 8
-  frames_per_batch: 400
-  total_frames: 150000
-  init_random_frames: 8000
 network:
   hidden:
   - 128
@@ -142,4 +144,5 @@ choices:
   fedg: 'on'
   features: pooled
   logger: csv
+  collector: local
   experiment: fedg_check/balance_ball
