@@ -44,7 +44,9 @@ class SharedCoupling:
 
     @ti.func
     def scatter(self, b, p, mat, v, m, c, base, fx, w: ti.template(), stress, atomic: ti.template()):
-        # at node base+off a matrix A adds weight * A (off - fx) dx: weight * (A0 + A_dx off)
+        # b indexes only the grid fields here, so the private_grids schedule passes a thread's
+        # row of its grid copies (solver._p2g_into).
+        # At node base+off a matrix A adds weight * A (off - fx) dx: weight * (A0 + A_dx off)
         a_dx = (m * c + stress) * self.dx
         q0 = m * v - a_dx @ fx
         for off in ti.static(stencil_offsets(self.dim)):

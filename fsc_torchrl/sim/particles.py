@@ -21,8 +21,9 @@ class Particles:
     the pool) by grid cell. Particles start in lattice or emission order, neighbours in space
     next to each other in memory; sloshing, and a spout reusing the slots of fluid that left
     in whatever order it left, scatter them, and P2G and G2P then miss the cache on most
-    grid nodes: one paper-quality balance env with its whole pool in flight slowed from 63 to
-    ~120 ms per step within 60 steps, and was back at 63 after a sort (docs/benchmark/README.md)."""
+    grid nodes: one paper-quality balance env with its whole pool in flight (one thread) slowed
+    from 71-76 to 82-114 ms per step within 60 steps, and ran at 62-65 ms after one sort
+    (docs/benchmark/README.md)."""
 
     def __init__(self, layout: SceneLayout, num_envs: int, sortable: bool = False):
         d, n = layout.dim, layout.capacity
