@@ -343,11 +343,16 @@ class MPMSolver:
     # schedule 1: one thread per env, all substeps in one launch (CPU)
     # ---------------------------------------------------------------------------------------
     @ti.func
-    def _substep_env(self, b, s):
+    def _move_kinematics(self, b, s):
+        """Walls and drivers move, drivers' particles are placed, spouts emit (substep ``s``)."""
         self.walls.update(b)
         self.drivers.update(b)
         self.drivers.place_all(b)
         self.spouts.emit(b, s)
+
+    @ti.func
+    def _substep_env(self, b, s):
+        self._move_kinematics(b, s)
         old_lo, old_end = self.box_lo[b], self.box_end[b]
         self._visit_box(b, old_lo, old_end, True)
         lo = ti.Vector(self.res, ti.i32)
@@ -436,6 +441,12 @@ class MPMSolver:
         self.stepping = ti.field(ti.i32, shape=b)  # 1: stable when this control step began
 
     @ti.func
+    def _env_and_copy(self, i):
+        """The env and grid copy of iteration ``i`` of a padded loop over every env's copies."""
+        row = i // self.copy_stride
+        return row // self.grid_copies, row % self.grid_copies
+
+    @ti.func
     def _copy_block_range(self, copy, k):
         """Particles ``[start, stop)`` of the ``k``-th block dealt to ``copy`` (empty past the end)."""
         block = copy + k * self.grid_copies
@@ -509,14 +520,11 @@ class MPMSolver:
             if s == 0:
                 self.stepping[b] = 1 - self.unstable_flag[b]
             if self.stepping[b]:
-                self.walls.update(b)
-                self.drivers.update(b)
-                self.drivers.place_all(b)
-                self.spouts.emit(b, s)
+                self._move_kinematics(b, s)
         ti.loop_config(block_dim=1)
         for i in range(self.num_envs * self.grid_copies * self.copy_stride):
             if i % self.copy_stride == 0:
-                b, copy = (i // self.copy_stride) // self.grid_copies, (i // self.copy_stride) % self.grid_copies
+                b, copy = self._env_and_copy(i)
                 if self.stepping[b]:
                     self._private_p2g(b, copy)
         ti.loop_config(block_dim=1)
@@ -528,7 +536,7 @@ class MPMSolver:
         ti.loop_config(block_dim=1)
         for i in range(self.num_envs * self.grid_copies * self.copy_stride):
             if i % self.copy_stride == 0:
-                b, copy = (i // self.copy_stride) // self.grid_copies, (i // self.copy_stride) % self.grid_copies
+                b, copy = self._env_and_copy(i)
                 if self.stepping[b]:
                     self._private_g2p(b, copy)
         ti.loop_config(serialize=True)
