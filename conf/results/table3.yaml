@@ -8,7 +8,10 @@ groups:
   - tasks: [balance_ball]
     methods:
       fedg_on: [algo=two_step_sd3, fedg=on]
-      fedg_off: [algo=two_step_sd3, fedg=off]  # at budget=cpu the better balance_ball controller (the shipped one)
+    seeds: {cpu: [0]}                          # seeds 1-2 at budget=cpu not trained yet
+  - tasks: [balance_ball]
+    methods:
+      fedg_off: [algo=two_step_sd3, fedg=off]  # at budget=cpu seed 2 is the shipped balance_ball controller
 metrics: [eval/return, eval/metrics/keep_time]
 evaluations:
   evaluation: {}
@@ -31,7 +34,7 @@ evaluations:
 budgets:
   cpu:
     experiment: fedg_check
-    seeds: [0]
+    seeds: [0, 1, 2]
     episodes: 32
     root: outputs/balance_fedg          # the store of results=balance_fedg: its fedg_on runs are these sets' too
     kept: docs/results/balance_fedg/runs
