@@ -135,6 +135,10 @@ def test_presets_and_fedg_compose():
     (["optim.batch_size=many"], "optim.batch_size must be a positive integer, got 'many'"),
     (["collector.init_random_frames=abc"], "collector.init_random_frames=abc"),
     (["exploration.sigma=0"], "exploration.sigma"),
+    (["collector.init_policy=expert"], "unknown collector.init_policy='expert'; valid: "),
+    (["algo=ppo", "collector.init_policy=heuristic"], "collector.init_policy=heuristic: algo=ppo is on-policy"),
+    (["collector.init_policy=heuristic", "collector.init_noise=-1"], "collector.init_noise=-1 must be a number >= 0"),
+    (["collector.init_policy=heuristic", "collector.init_random_frames=0"], "needs collector.init_random_frames > 0"),
 ])
 def test_bad_config_names_the_bad_value(overrides, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace("]", r"\]")):
@@ -752,3 +756,62 @@ def test_shipped_controller_beats_random_actions(name):
     random_actions = load_baselines(name, agent.cfg.env.quality)["random"]
     print(f"\n{name}: shipped controller {result.returns.tolist()}, random actions {random_actions['mean']:.1f}")
     assert result.returns.mean() > random_actions["mean"] + random_actions["se"], (name, result.returns)
+
+
+def test_heuristic_warm_up_needs_a_task_with_a_scripted_controller(tmp_path):
+    with pytest.raises(ValueError, match="collector.init_policy=heuristic: env 'pendulum' has no scripted controller"):
+        Trainer(tiny(tmp_path, "collector.init_policy=heuristic"))
+    assert not list(tmp_path.glob("**/*.csv"))  # refused before anything ran
+
+
+def test_noisy_heuristic_adds_seeded_noise_inside_the_action_box():
+    from torchrl.data import Bounded
+    from tensordict import TensorDict
+    from fsc_torchrl.training.warmup import NoisyHeuristic
+
+    spec = Bounded(-1.0, 1.0, shape=(64, 2))
+    scripted = lambda td: td.set("action", torch.full((64, 2), 0.9))  # noqa: E731
+    assert (NoisyHeuristic(scripted, spec, 0.0, seed=1)(TensorDict({}, [64]))["action"] == 0.9).all()
+    noisy = [NoisyHeuristic(scripted, spec, 0.5, seed=1)(TensorDict({}, [64]))["action"] for _ in range(2)]
+    assert torch.equal(noisy[0], noisy[1])  # the seed fixes the noise
+    inside = noisy[0][noisy[0] < 1.0]
+    assert (noisy[0] >= -1.0).all() and (noisy[0] <= 1.0).all()
+    assert 0.3 < (noisy[0] == 1.0).float().mean() < 0.55  # P(0.9 + N(0, 0.5^2) > 1) = 0.42: clipped to the box
+    assert 0.3 < (0.9 - inside).std() < 0.6 and (inside != 0.9).all()
+    with pytest.raises(ValueError, match="collector.init_noise=-0.1"):
+        NoisyHeuristic(scripted, spec, -0.1, seed=1)
+
+
+@pytest.mark.parametrize("init_policy", ["heuristic", "random"])
+def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy):
+    """collector.init_policy=heuristic: the warm-up's frames are the task's scripted actions
+    (squeeze's heuristic pushes its walls at full acceleration: components of exactly +-1, which
+    uniform random actions never give); they are counted and stored like other frames, and the
+    updates start after them."""
+    from fsc_torchrl.sim import init_taichi
+
+    init_taichi("cpu")
+    cfg = compose_config([
+        "env=squeeze_double_walls", "experiment=cpu/squeeze_double_walls", "collector.mode=sync", "collector.num_envs=2",
+        "collector.frames_per_batch=20", "collector.init_random_frames=40", "collector.total_frames=60",
+        f"collector.init_policy={init_policy}", "collector.init_noise=0", "network.hidden=[16,16]", "optim.batch_size=8",
+        "env.max_steps=30", "eval.episodes=1", "eval.num_envs=1", "eval.every_frames=100000", "checkpoint.every_frames=100000",
+        "progress_bar=false", "plot=false", f"run_dir={tmp_path}"])
+    trainer = Trainer(cfg)
+    trainer.run()
+    assert trainer.counters.frames == 60 and trainer.replay_size() == 60
+    assert trainer.counters.updates == int((60 - 40) * float(cfg.optim.utd_ratio))
+    warm_up = trainer.buffers["task"][:40]["action"]
+    full = (warm_up.abs() == 1.0).float().mean().item()
+    if init_policy == "random":
+        assert full == 0.0, warm_up
+        return
+    assert full > 0.1, warm_up
+    # the stored rows are the frames of the warm-up collector of the run's seed, every one of them
+    from fsc_torchrl.training.collection import session_seed
+    from fsc_torchrl.training.warmup import heuristic_warmup_collector
+
+    collector = heuristic_warmup_collector(cfg, frames=40, frames_per_batch=20, seed=session_seed(int(cfg.seed), 0))
+    expected = torch.cat([batch["action"].reshape(-1, 2) for batch in collector])
+    collector.shutdown(close_env=True)
+    assert sorted(map(tuple, warm_up.tolist())) == sorted(map(tuple, expected.tolist()))

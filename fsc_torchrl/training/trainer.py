@@ -56,6 +56,7 @@ from .run_lock import RunDirLock
 from .seeding import (env_rng_state, global_rng_state, module_generators, seed_everything, set_env_rng_state,
                       set_global_rng_state)
 from .tables import jsonable, paper_metrics
+from .warmup import heuristic_warmup_collector
 
 log = logging.getLogger(__name__)
 
@@ -154,6 +155,14 @@ class Trainer:
                                  seed=int(cfg.seed) + EVAL_SEED_OFFSET, device=cfg.device)
         self.specs = (EnvSpecs.from_env(self.env, self.episode_length) if self.env is not None
                       else specs_from_config(cfg))
+        self.init_policy = cfg.collector.get("init_policy", "random")  # checked by validate_config
+        if self.init_policy == "heuristic":  # the task must have one: fail before any simulation
+            from ..envs.heuristics import make_heuristic
+
+            base = fluid_env(self.eval_env)
+            if base is None:
+                raise ValueError(f"collector.init_policy=heuristic: env {cfg.env_name!r} has no scripted controller")
+            make_heuristic(base)
         self.algorithm: Algorithm = make_algorithm(cfg, self.specs)
         self._build_policy()
         self._build_replay()
@@ -398,6 +407,46 @@ class Trainer:
         return make_collector(mode="async", env=None, env_factory=factory, policy=None, acting_policy=acting,
                               acting_core=core, trained_policy=self.algorithm.policy, **common)
 
+    def _learner_batch(self) -> int:
+        """Frames per batch the learner receives (Ray: one batch from every worker)."""
+        from .ray_collection import learner_batch_frames
+
+        return learner_batch_frames(self.cfg.collector) if self.mode == "ray" else int(self.cfg.collector.frames_per_batch)
+
+    def _warmup_collector(self):
+        """``collector.init_policy=heuristic``: the collector of the warm-up frames still to come
+        (:mod:`.warmup`; Ray: whole learner batches, as its random warm-up), else None."""
+        from .ray_collection import random_frames_of_workers
+
+        col, c = self.cfg.collector, self.counters
+        if self.init_policy != "heuristic" or c.frames >= int(col.init_random_frames):
+            return None
+        batch = self._learner_batch()
+        frames = random_frames_of_workers(int(col.init_random_frames) - c.frames, batch)
+        # a resumed session draws new episodes, as the simulator processes do
+        return heuristic_warmup_collector(self.cfg, frames=frames, frames_per_batch=batch,
+                                          seed=session_seed(int(self.cfg.seed), c.frames))
+
+    def _batches(self):
+        """The batches of the rest of the run: the heuristic warm-up's (if any), then the run
+        collector's; ``self.collector`` is the one collecting (on_batch hooks may reach it).
+        Closing the generator shuts that collector down."""
+        for make, owns_env in ((self._warmup_collector, True), (self._collector, self.mode == "async")):
+            collector = make()
+            if collector is None:
+                continue
+            self.collector = collector
+            try:
+                yield from collector
+            finally:
+                # sync: the env's generators go into the last checkpoint; async: the worker closes its env
+                collector.shutdown(close_env=owns_env)
+            if make == self._warmup_collector and self.builder is not None:
+                # the run's collector starts new episodes: the warm-up's end here, as at a time limit
+                rows = self.builder.flush()
+                if rows is not None:
+                    self._store(rows)
+
     def _ray_collector(self, seed: int, common: dict):
         """Ray workers (:mod:`.ray_collection`), each with its env and acting policy seeded apart."""
         from .ray_collection import learner_batch_frames, make_ray_collector, random_frames_of_workers, worker_seeds
@@ -432,13 +481,13 @@ class Trainer:
         with StopRequest() as stop:
             self.stop = stop
             if c.frames < total:
-                collector = self.collector = self._collector()  # on_batch hooks may reach it
+                batches = self._batches()
                 bar = tqdm(total=total, initial=c.frames, unit="frame", disable=not cfg.progress_bar, dynamic_ncols=True,
                            desc=f"{cfg.algo.name} {cfg.env_name}")
                 batch_start = time.perf_counter()
                 learning_starts = int(cfg.optim.learning_starts)
                 try:
-                    for batch in collector:
+                    for batch in batches:
                         learning = c.frames >= learning_starts or self.algorithm.on_policy
                         updates_before = c.updates
                         c.frames += batch.numel()
@@ -481,8 +530,7 @@ class Trainer:
                                           f"resume={self.run_dir}") from err.cause
                 finally:
                     bar.close()
-                    # sync: the env's generators go into the last checkpoint; async: the worker closes its env
-                    collector.shutdown(close_env=self.mode == "async")
+                    batches.close()  # shuts the running collector down
             interrupted = stop.requested
             if not interrupted:
                 if self.builder is not None:

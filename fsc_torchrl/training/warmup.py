@@ -1,0 +1,85 @@
+"""Who acts during an off-policy run's warm-up (``collector.init_policy``).
+
+``random`` (the default): uniform random actions for the first ``collector.init_random_frames``
+frames, drawn by TorchRL's collectors (``init_random_frames``). ``heuristic``: the task's scripted
+controller (:mod:`fsc_torchrl.envs.heuristics`) acts instead, with Gaussian noise of std
+``collector.init_noise`` (action units, clipped to the action box) so that its episodes differ,
+in a batched env in the learner's process, before the run's own collector starts. Its frames
+are stored, counted and logged like any other batch; updates start after them, as after random
+frames.
+
+Why: on tasks where random actions almost never reach the reward (scoop_target_balls: a good ball
+in a lifted spoon), the critic of an off-policy run has nothing to learn from, and the actor
+settles on doing nothing. Seeding the replay with the scripted controller's episodes is the
+standard remedy (demonstrations in the replay, as in DDPGfD); the run then learns off-policy as
+usual, and its controller owes the heuristic only its first replay rows.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+
+INIT_POLICIES = ("random", "heuristic")
+
+
+class NoisyHeuristic:
+    """``heuristic``'s action plus ``N(0, std^2)`` per component, clipped to ``action_spec``'s box:
+    a TorchRL-style policy (called on a TensorDict, writes ``"action"``)."""
+
+    def __init__(self, heuristic, action_spec, std: float, seed: int):
+        if not std >= 0.0:
+            raise ValueError(f"collector.init_noise={std!r} must be a number >= 0")
+        self.heuristic, self.std = heuristic, float(std)
+        self.low, self.high = action_spec.space.low, action_spec.space.high
+        self.generator = torch.Generator().manual_seed(int(seed))
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        action = self.heuristic(td).get("action")
+        if self.std > 0.0:
+            noise = torch.randn(action.shape, generator=self.generator) * self.std
+            action = torch.maximum(torch.minimum(action + noise.to(action.dtype), self.high), self.low)
+        return td.set("action", action)
+
+
+def check_init_policy(cfg: DictConfig, on_policy: bool) -> str:
+    """``cfg.collector.init_policy`` (default ``random``); a ValueError naming a bad value or a
+    combination that cannot hold."""
+    col = cfg.collector
+    policy = col.get("init_policy", "random")
+    if policy not in INIT_POLICIES:
+        raise ValueError(f"unknown collector.init_policy={policy!r}; valid: {list(INIT_POLICIES)}")
+    if policy == "heuristic":
+        if on_policy:
+            raise ValueError(f"collector.init_policy=heuristic: algo={cfg.algo.name} is on-policy and has no "
+                             f"warm-up to fill (it learns from its own batches only)")
+        if not int(col.init_random_frames):
+            raise ValueError("collector.init_policy=heuristic needs collector.init_random_frames > 0 "
+                             "(the frames the heuristic acts for)")
+        noise = col.get("init_noise", 0.0)
+        if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not noise >= 0.0:
+            raise ValueError(f"collector.init_noise={noise!r} must be a number >= 0")
+    return policy
+
+
+def heuristic_warmup_collector(cfg: DictConfig, *, frames: int, frames_per_batch: int, seed: int,
+                               device: Optional[str] = None):
+    """A TorchRL ``Collector`` of ``frames`` frames (batches of ``frames_per_batch``) over a new
+    batched env of ``collector.num_envs`` envs acting with the task's noisy heuristic; it owns
+    the env (``shutdown(close_env=True)`` closes it)."""
+    from ..envs.heuristics import make_heuristic
+    from .collection import make_collector
+    from .environment import fluid_env, make_env
+
+    col = cfg.collector
+    env = make_env(cfg, num_envs=int(col.num_envs), seed=int(seed), device=device or cfg.device, timed=True)
+    base = fluid_env(env)
+    if base is None:
+        env.close()
+        raise ValueError(f"collector.init_policy=heuristic: env {cfg.env_name!r} has no scripted controller")
+    policy = NoisyHeuristic(make_heuristic(base), env.action_spec, float(col.get("init_noise", 0.0)), seed)
+    return make_collector(mode="sync", env=env, env_factory=None, policy=policy, frames_per_batch=int(frames_per_batch),
+                          total_frames=int(frames), random_frames=0)
