@@ -139,11 +139,14 @@ def test_ray_settings_that_cannot_hold_are_refused_by_the_config_check(monkeypat
 
 
 @pytest.mark.slow
-def test_two_ray_workers_train_a_fluid_task_at_small_quality(local_ray, tmp_path):
+@pytest.mark.parametrize("init_policy", ["random", "heuristic"])
+def test_two_ray_workers_train_a_fluid_task_at_small_quality(local_ray, tmp_path, init_policy):
     """scoop_balls at small quality on two workers (each with its own Taichi runtime): every
-    learner batch holds both workers' envs, frames and updates are counted once."""
+    learner batch holds both workers' envs, frames and updates are counted once. With
+    init_policy=heuristic the warm-up (one learner batch) runs in this process first, on one
+    batched env of num_envs envs: the same counts."""
     summary = train(compose_config([
-        "env=scoop_balls", "algo=two_step_sd3", "features=pooled", "env.quality=small", "env.max_steps=10",
+        f"collector.init_policy={init_policy}", "env=scoop_balls", "algo=two_step_sd3", "features=pooled", "env.quality=small", "env.max_steps=10",
         "collector=ray", "collector.workers=2", "collector.num_envs=2", "collector.frames_per_batch=20",
         "collector.total_frames=80", "collector.init_random_frames=40", "network.hidden=[32,32]", "target_samples=4",
         "optim.batch_size=16", "optim.utd_ratio=0.5", "eval.episodes=2", "eval.num_envs=2", "eval.every_frames=1000",
@@ -151,5 +154,5 @@ def test_two_ray_workers_train_a_fluid_task_at_small_quality(local_ray, tmp_path
         f"run_dir={tmp_path / 'scoop'}"]))
     assert summary["collector_mode"] == "ray" and summary["collector_workers"] == 2
     assert summary["frames"] == 80 and summary["replay_size"] == 80 and summary["updates"] == 20
-    assert summary["episodes"] == 8  # 4 envs (2 per worker), two 10-step episodes each
+    assert summary["episodes"] == 8  # 4 envs (2 per worker, or 2 in the warm-up), 10-step episodes, 80 frames
     assert summary["sim_s"] > 0 and torch.isfinite(torch.tensor(summary["final_eval_return"]))
