@@ -3,7 +3,8 @@
 Per collector batch (``[num_envs, frames_per_batch / num_envs]`` from TorchRL's collectors over
 the batched env, in this process or in a simulator process that collects the next batch while
 this one learns, see :mod:`.collection`; uniform random actions for the first
-``init_random_frames``):
+``init_random_frames``, or with ``collector.init_policy=heuristic`` the task's scripted controller
+in this process before the collector starts, see :mod:`.warmup`):
 
 1. log the episodes that ended (return, length, last-step task metrics);
 2. off-policy: turn the batch into multi-step rows (:class:`~fsc_torchrl.data.NStepTransitionBuilder`)
@@ -56,7 +57,7 @@ from .run_lock import RunDirLock
 from .seeding import (env_rng_state, global_rng_state, module_generators, seed_everything, set_env_rng_state,
                       set_global_rng_state)
 from .tables import jsonable, paper_metrics
-from .warmup import heuristic_warmup_collector
+from .warmup import heuristic_warmup_collector, scripted_controller
 
 log = logging.getLogger(__name__)
 
@@ -157,12 +158,7 @@ class Trainer:
                       else specs_from_config(cfg))
         self.init_policy = cfg.collector.get("init_policy", "random")  # checked by validate_config
         if self.init_policy == "heuristic":  # the task must have one: fail before any simulation
-            from ..envs.heuristics import make_heuristic
-
-            base = fluid_env(self.eval_env)
-            if base is None:
-                raise ValueError(f"collector.init_policy=heuristic: env {cfg.env_name!r} has no scripted controller")
-            make_heuristic(base)
+            scripted_controller(self.eval_env, cfg.env_name)
         self.algorithm: Algorithm = make_algorithm(cfg, self.specs)
         self._build_policy()
         self._build_replay()

@@ -65,21 +65,33 @@ def check_init_policy(cfg: DictConfig, on_policy: bool) -> str:
     return policy
 
 
+def scripted_controller(env, env_name: str):
+    """The task's heuristic for ``env`` (a batched training env); a ValueError naming the env when
+    it has none (gym envs, tasks without one)."""
+    from ..envs.heuristics import make_heuristic
+    from .environment import fluid_env
+
+    base = fluid_env(env)
+    if base is None:
+        raise ValueError(f"collector.init_policy=heuristic: env {env_name!r} has no scripted controller")
+    return make_heuristic(base)
+
+
 def heuristic_warmup_collector(cfg: DictConfig, *, frames: int, frames_per_batch: int, seed: int,
                                device: Optional[str] = None):
     """A TorchRL ``Collector`` of ``frames`` frames (batches of ``frames_per_batch``) over a new
     batched env of ``collector.num_envs`` envs acting with the task's noisy heuristic; it owns
     the env (``shutdown(close_env=True)`` closes it)."""
-    from ..envs.heuristics import make_heuristic
     from .collection import make_collector
-    from .environment import fluid_env, make_env
+    from .environment import make_env
 
     col = cfg.collector
     env = make_env(cfg, num_envs=int(col.num_envs), seed=int(seed), device=device or cfg.device, timed=True)
-    base = fluid_env(env)
-    if base is None:
+    try:
+        heuristic = scripted_controller(env, cfg.env_name)
+    except ValueError:
         env.close()
-        raise ValueError(f"collector.init_policy=heuristic: env {cfg.env_name!r} has no scripted controller")
-    policy = NoisyHeuristic(make_heuristic(base), env.action_spec, float(col.get("init_noise", 0.0)), seed)
+        raise
+    policy = NoisyHeuristic(heuristic, env.action_spec, float(col.get("init_noise", 0.0)), seed)
     return make_collector(mode="sync", env=env, env_factory=None, policy=policy, frames_per_batch=int(frames_per_batch),
                           total_frames=int(frames), random_frames=0)
