@@ -8,8 +8,9 @@ the source when it compiles kernels, so save from a frozen copy of the package b
     # ... edit the solver ...
     python <checkout>/tests/tools/solver_trajectories.py compare /tmp/solver_before
 
-Cases: the 2D scoop scene with shared and two-phase coupling under both schedules, soft
-(elastic) balls, the squeeze walls, the 3D balance scene's spout; every particle array, body,
+Cases: the 2D scoop scene with shared and two-phase coupling under the env_parallel and
+particle_parallel schedules (shared also private_grids), soft (elastic) balls, the squeeze walls,
+the 3D balance scene's spout (env_parallel and private_grids); every particle array, body,
 driver, wall and spout state and the sampled velocity field after every step (``np.array_equal``).
 Not a pytest test: floating-point results are only reproducible on one machine and build.
 """
@@ -54,8 +55,9 @@ def run_case(name):
     elif name == "squeeze":
         coupling, schedule = "shared", "env_parallel"
         spec = SqueezeScene(quality=1.0)
-    elif name == "paper3d":
-        coupling, schedule, n_envs, steps = "shared", "env_parallel", 1, 10
+    elif name.startswith("paper3d"):
+        schedule = name.split("-")[1] if "-" in name else "env_parallel"
+        coupling, n_envs, steps = "shared", 1, 10
         spec = BalanceScene(quality=1.0)
     layout, state0 = spec.build(np.random.default_rng(0))
     states = [state0] + [spec.build(np.random.default_rng(k))[1] for k in range(1, n_envs)]
@@ -76,7 +78,8 @@ def run_case(name):
     return frames, s.describe()
 
 CASES = ["scoop-shared-env_parallel", "scoop-shared-particle_parallel", "scoop-two_phase-env_parallel",
-         "scoop-two_phase-particle_parallel", "soft-shared-env_parallel", "squeeze", "paper3d"]
+         "scoop-two_phase-particle_parallel", "soft-shared-env_parallel", "squeeze", "paper3d",
+         "scoop-shared-private_grids", "paper3d-private_grids"]
 
 if __name__ == "__main__":
     mode, folder, names = sys.argv[1], sys.argv[2], sys.argv[3:] or CASES
