@@ -427,7 +427,9 @@ class Trainer:
         """The batches of the rest of the run: the heuristic warm-up's (if any), then the run
         collector's; ``self.collector`` is the one collecting (on_batch hooks may reach it).
         Closing the generator shuts that collector down."""
-        for make, owns_env in ((self._warmup_collector, True), (self._collector, self.mode == "async")):
+        # (collector factory, whether it owns its env, whether its episodes end with it)
+        stages = ((self._warmup_collector, True, True), (self._collector, self.mode == "async", False))
+        for make, owns_env, episodes_end in stages:
             collector = make()
             if collector is None:
                 continue
@@ -437,7 +439,7 @@ class Trainer:
             finally:
                 # sync: the env's generators go into the last checkpoint; async: the worker closes its env
                 collector.shutdown(close_env=owns_env)
-            if make == self._warmup_collector and self.builder is not None:
+            if episodes_end and self.builder is not None:
                 # the run's collector starts new episodes: the warm-up's end here, as at a time limit
                 rows = self.builder.flush()
                 if rows is not None:

@@ -17,8 +17,6 @@ usual, and its controller owes the heuristic only its first replay rows.
 
 from __future__ import annotations
 
-from typing import Optional
-
 import torch
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
@@ -77,8 +75,7 @@ def scripted_controller(env, env_name: str):
     return make_heuristic(base)
 
 
-def heuristic_warmup_collector(cfg: DictConfig, *, frames: int, frames_per_batch: int, seed: int,
-                               device: Optional[str] = None):
+def heuristic_warmup_collector(cfg: DictConfig, *, frames: int, frames_per_batch: int, seed: int):
     """A TorchRL ``Collector`` of ``frames`` frames (batches of ``frames_per_batch``) over a new
     batched env of ``collector.num_envs`` envs acting with the task's noisy heuristic; it owns
     the env (``shutdown(close_env=True)`` closes it)."""
@@ -86,7 +83,7 @@ def heuristic_warmup_collector(cfg: DictConfig, *, frames: int, frames_per_batch
     from .environment import make_env
 
     col = cfg.collector
-    env = make_env(cfg, num_envs=int(col.num_envs), seed=int(seed), device=device or cfg.device, timed=True)
+    env = make_env(cfg, num_envs=int(col.num_envs), seed=int(seed), device=cfg.device, timed=True)
     try:
         heuristic = scripted_controller(env, cfg.env_name)
     except ValueError:
