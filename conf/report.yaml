@@ -9,6 +9,7 @@ defaults:
 runs: []              # run dirs or glob patterns (quote the list for the shell)
 group_by: [algo.name, exploration.kind, features.kind, fedg.enabled]  # runs equal on these are seeds of one method
 metric: eval/return   # the logged scalar plotted against env frames
+evaluation: evaluation  # <run_dir>/<this>/results.json gives the pooled column (recipes/evaluate.py out_dir=...)
 out_dir: outputs/report/${now:%Y-%m-%d_%H-%M-%S}  # convergence_<env>.png, comparison.md, comparison.json
 
 hydra:

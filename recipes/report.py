@@ -18,7 +18,7 @@ def main(cfg: DictConfig) -> None:
     run_dirs = expand_runs(cfg.runs)
     if not run_dirs:
         raise SystemExit(f"no train run directory matches runs={list(cfg.runs)}")
-    report = write_report(load_runs(run_dirs, cfg.group_by), cfg.out_dir, metric=cfg.metric)
+    report = write_report(load_runs(run_dirs, cfg.group_by, evaluation=cfg.evaluation), cfg.out_dir, metric=cfg.metric)
     print(open(f"{cfg.out_dir}/comparison.md").read())
     print("plots:", ", ".join(report["plots"].values()))
 

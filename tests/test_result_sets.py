@@ -60,6 +60,12 @@ def test_bad_sets_and_selections_are_named(tmp_path):
         _set(tmp_path, groups=[{"tasks": ["scoop_ball"], "methods": {"a": ["algo=td3"]}}])
     with pytest.raises(ValueError, match="'algo' is not a key=value override"):
         _set(tmp_path, groups=[{"tasks": ["scoop_balls"], "methods": {"a": ["algo"]}}])
+    with pytest.raises(ValueError, match="compare_on='evaluation_256' must name one of its evaluations"):
+        _set(tmp_path, compare_on="evaluation_256")
+    with pytest.raises(ValueError, match="compare_on='cube' must name one of its evaluations without overrides"):
+        _set(tmp_path, compare_on="cube", evaluations={"cube": {"overrides": ["env.shape=cube"]}})
+    assert _set(tmp_path).compare_on == "evaluation"
+    assert _set(tmp_path, compare_on="more", evaluations={"more": {"episodes": 256}}).compare_on == "more"
     with pytest.raises(ValueError, match="budget 'cpu' lacks \\['kept'\\]"):
         _set(tmp_path, budgets={"cpu": {"experiment": "cpu_500k", "seeds": [0], "episodes": 4, "root": "r",
                                         "reports": "p"}})

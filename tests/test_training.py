@@ -706,8 +706,27 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
     every = report["table"]["pendulum"]["td3"]["columns"][comparison.ALL_EPISODES.format(column="Reward")]
     assert every["mean"] == pytest.approx(4.0)
     assert every["std"] == pytest.approx(torch.tensor([1.0, 3.0, 5.0, 7.0]).std(unbiased=False).item())
+    # (4 - (-1)) / sqrt(se² + 0.5²), se = std of the four episodes / 2
+    se = torch.tensor([1.0, 3.0, 5.0, 7.0]).std(unbiased=False).item() / 2
+    above = report["table"]["pendulum"]["td3"]["columns"][comparison.ABOVE_RANDOM]
+    assert above["mean"] == pytest.approx(5.0 / (se ** 2 + 0.25) ** 0.5)
     text = (tmp_path / "report" / "comparison.md").read_text()
     assert "| random (16 episodes) |" in text and "-1.00 ± 0.50" in text.replace("−", "-")
+    assert f"{above['mean']:.2f}" in text and comparison.ABOVE_RANDOM in text
+
+    # another evaluation folder of the same runs gives the pooled column instead
+    for run_dir in runs:
+        (run_dir / "evaluation_more").mkdir()
+        (run_dir / "evaluation_more" / "results.json").write_text(json.dumps(
+            {"per_episode": {"return": [10.0, 12.0, 14.0]}, "paper_metrics": {"Reward": {"mean": 12.0, "std": 1.0}}}))
+    report = comparison.write_report(comparison.load_runs(runs, evaluation="evaluation_more"), tmp_path / "more")
+    pooled = report["table"]["pendulum"]["td3"]["columns"][comparison.POOLED]
+    assert pooled["mean"] == pytest.approx(12.0) and pooled["episodes"] == 6
+    assert "(3 episodes per seed" in (tmp_path / "more" / "comparison.md").read_text()
+    with pytest.raises(ValueError, match="evaluation must name a folder inside each run directory, got '../x'"):
+        comparison.load_runs(runs, evaluation="../x")
+    with pytest.raises(ValueError, match="no spread"):
+        comparison.above_random({"mean": 1.0, "std": 0.0}, {"mean": 0.0, "se": 0.0})
 
 
 SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "scoop_balls", "balance_ball")

@@ -4,8 +4,9 @@ in their seed), plot mean ± std convergence curves per env and tabulate final r
 A run is a ``run_dir`` of ``recipes/train.py``: its ``config.yaml`` names the method, its
 ``summary.json`` holds the final evaluation, its CSV logs the curve, and an optional
 ``evaluation/results.json`` (``recipes/evaluate.py checkpoint=<run_dir> out_dir=<run_dir>/evaluation``,
-more episodes than training's evaluations) gives the pooled column, where the untrained
-baselines of :mod:`.baselines` (same protocol) appear too.
+more episodes than training's evaluations; another folder with ``evaluation=<name>``) gives the
+pooled column, where the untrained baselines of :mod:`.baselines` (same protocol) appear too, and
+how far each method lies above random actions in standard errors of the difference.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import glob
 import json
 import logging
+import math
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +35,8 @@ DEFAULT_GROUP_BY = ("algo.name", "exploration.kind", "features.kind", "fedg.enab
 #: a run's evaluation on many episodes (recipes/evaluate.py ... out_dir=<run_dir>/evaluation)
 EVALUATION_RESULTS = Path("evaluation") / "results.json"
 POOLED = "Return, pooled episodes (mean ± s.e.)"
+#: (pooled mean - random actions' mean) / s.e. of that difference (the two samples independent)
+ABOVE_RANDOM = "Above random actions (s.e.)"
 ALL_EPISODES = "{column}, all episodes (mean ± std)"
 
 
@@ -75,7 +79,12 @@ def _method_label(values: dict, varying: Sequence[str]) -> str:
     return " ".join(parts)
 
 
-def load_runs(run_dirs: Sequence[Path], group_by: Sequence[str] = DEFAULT_GROUP_BY) -> List[Run]:
+def load_runs(run_dirs: Sequence[Path], group_by: Sequence[str] = DEFAULT_GROUP_BY,
+              evaluation: str = EVALUATION_RESULTS.parent.name) -> List[Run]:
+    """The runs in ``run_dirs``; each one's ``<run_dir>/<evaluation>/results.json``, where it
+    exists, gives the report's pooled column."""
+    if not evaluation or Path(evaluation).name != evaluation:
+        raise ValueError(f"evaluation must name a folder inside each run directory, got {evaluation!r}")
     loaded = []
     for path in run_dirs:
         cfg = OmegaConf.load(path / CONFIG_FILE)
@@ -88,11 +97,11 @@ def load_runs(run_dirs: Sequence[Path], group_by: Sequence[str] = DEFAULT_GROUP_
     varying = [k for k in group_by if len({str(v[k]) for _, _, v, _ in loaded}) > 1]
     runs = []
     for path, cfg, values, summary in loaded:
-        evaluation = path / EVALUATION_RESULTS
+        results = path / evaluation / EVALUATION_RESULTS.name
         runs.append(Run(path, cfg.env_name, _method_label(values, varying), int(cfg.seed), summary,
                         quality=OmegaConf.select(cfg, "env.quality"),
                         eval_episodes=OmegaConf.select(cfg, "eval.episodes"),
-                        evaluation=json.loads(evaluation.read_text()) if evaluation.is_file() else None))
+                        evaluation=json.loads(results.read_text()) if results.is_file() else None))
     return runs
 
 
@@ -107,6 +116,16 @@ def _over_seeds(values: List[float]) -> dict:
     if not values:
         return {"mean": None, "std": None}
     return {"mean": float(np.mean(values)), "std": float(np.std(values))}
+
+
+def above_random(method: dict, random_actions: dict) -> dict:
+    """How many standard errors of the difference ``method`` (a pooled mean ± s.e.) lies above
+    random actions (a baseline entry: mean, se): (m - r) / sqrt(se_m² + se_r²)."""
+    se = math.hypot(method["std"], random_actions["se"])
+    if not se > 0:
+        raise ValueError(f"the difference to random actions has no spread (s.e. {method['std']} and "
+                         f"{random_actions['se']}): more than one episode each is needed")
+    return {"mean": (method["mean"] - random_actions["mean"]) / se, "std": None}
 
 
 def comparison(runs: Sequence[Run]) -> Dict[str, Dict[str, dict]]:
@@ -161,6 +180,10 @@ def write_report(runs: Sequence[Run], out_dir, metric: str = EVAL_RETURN) -> dic
                                note=f"mean ± std over seeds; a point: {'/'.join(map(str, points)) or '?'} "
                                     f"evaluation episodes per seed")
         plots[env] = str(png)
+        random_actions = baselines[env].get("random")
+        for entry in methods.values():
+            if random_actions and POOLED in entry["columns"]:
+                entry["columns"][ABOVE_RANDOM] = above_random(entry["columns"][POOLED], random_actions)
         rows = [(f"{method} (seeds {','.join(map(str, entry['seeds']))})", entry["columns"]) for method, entry in methods.items()]
         for name, entry in baselines[env].items():
             rows.append((f"{name} ({entry['episodes']} episodes)",
@@ -169,6 +192,9 @@ def write_report(runs: Sequence[Run], out_dir, metric: str = EVAL_RETURN) -> dic
         note = (f"Pooled column: every episode of each seed's evaluation ({'/'.join(map(str, episodes))} episodes "
                 f"per seed, recipes/evaluate.py) and the baselines' episodes, same protocol (eval seed 12345)."
                 if episodes else "")
+        if episodes and random_actions:
+            note += (f" {ABOVE_RANDOM}: (pooled mean − random actions' mean) / √(s.e.² + s.e.²), the two "
+                     f"standard errors of the pooled column.")
         lines += [f"## {env}", "", f"![convergence]({png.name})", "", markdown_table(rows), "", note, ""]
     (out_dir / "comparison.md").write_text("\n".join(lines))
     result = {"metric": metric, "plots": plots, "table": table, "baselines": baselines}

@@ -4,7 +4,8 @@ command (``recipes/reproduce.py results=<set> budget=<cpu|paper>``).
 A set (``conf/results/<name>.yaml``) is a list of ``groups`` (tasks x methods x seeds; a method
 is a label and the training overrides that make it), the logged ``metrics`` to plot, the
 ``evaluations`` each finished run gets (a directory under the run and the options of
-``recipes/evaluate.py``: more episodes, another body, other resolutions) and one entry per
+``recipes/evaluate.py``: more episodes, another body, other resolutions), the evaluation whose
+episodes the comparison pools (``compare_on``, default the main ``evaluation``) and one entry per
 ``budget``: the experiment preset family (``experiment=<family>/<task>``), the seeds, the
 evaluation episodes and where runs train, are kept and reported.
 
@@ -107,6 +108,7 @@ class ResultSet:
     metrics: Tuple[str, ...]
     evaluations: Tuple[Evaluation, ...]
     budgets: Dict[str, Budget] = field(default_factory=dict)
+    compare_on: str = MAIN_EVALUATION  #: the evaluation whose episodes comparison.md pools
 
     def budget(self, name: str) -> Budget:
         if name not in self.budgets:
@@ -185,6 +187,12 @@ def result_set_from_config(cfg: DictConfig) -> ResultSet:
                                       None if episodes is None else int(episodes)))
     if MAIN_EVALUATION not in [e.name for e in evaluations]:
         evaluations.insert(0, Evaluation(MAIN_EVALUATION))
+    compare_on = str(data.get("compare_on") or MAIN_EVALUATION)
+    on = next((e for e in evaluations if e.name == compare_on), None)
+    if on is None or on.overrides:
+        raise ValueError(f"result set {name!r}: compare_on={compare_on!r} must name one of its evaluations without "
+                         f"overrides (the trained task as it is, beside the baselines); its evaluations: "
+                         f"{[e.name for e in evaluations]}")
     budgets = {}
     for b_name, b in data["budgets"].items():
         missing = [k for k in ("experiment", "seeds", "episodes", "root", "kept", "reports") if b.get(k) is None]
@@ -194,7 +202,7 @@ def result_set_from_config(cfg: DictConfig) -> ResultSet:
                                  Path(b["root"]), Path(b["kept"]), Path(b["reports"]),
                                  _strings(b.get("overrides"), f"budget {b_name!r} overrides"), b.get("hours"))
     return ResultSet(str(name), str(data.get("describes", "")), groups, tuple(data.get("metrics") or ["eval/return"]),
-                     tuple(evaluations), budgets)
+                     tuple(evaluations), budgets, compare_on)
 
 
 def check_presets(result_set: ResultSet, runs: Sequence[PlannedRun], budget: str) -> None:
@@ -378,7 +386,7 @@ def write_set_report(result_set: ResultSet, runs: Sequence[PlannedRun], budget: 
     written = {}
     for task in dict.fromkeys(r.task for r in kept):
         planned = [r for r in kept if r.task == task]
-        loaded = load_runs([r.kept_dir for r in planned])
+        loaded = load_runs([r.kept_dir for r in planned], evaluation=result_set.compare_on)
         for run, plan in zip(loaded, planned):
             run.method = plan.label
         for i, metric in enumerate(result_set.metrics):
