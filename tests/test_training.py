@@ -139,6 +139,10 @@ def test_presets_and_fedg_compose():
     (["algo=ppo", "collector.init_policy=heuristic"], "collector.init_policy=heuristic: algo=ppo is on-policy"),
     (["collector.init_policy=heuristic", "collector.init_noise=-1"], "collector.init_noise=-1 must be a number >= 0"),
     (["collector.init_policy=heuristic", "collector.init_random_frames=0"], "needs collector.init_random_frames > 0"),
+    (["algo.bc_weight=-1"], "algo.bc_weight must be a number >= 0 .0: off., got -1"),
+    (["algo.bc_weight=0.4"], "algo.bc_weight=0.4 needs demonstrations: collector.init_policy=heuristic .got 'random'."),
+    (["algo=sac", "+algo.bc_weight=0.4", "collector.init_policy=heuristic"],
+     "algo.bc_weight=0.4: behaviour cloning is a term of the deterministic actors' loss"),
 ])
 def test_bad_config_names_the_bad_value(overrides, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace("]", r"\]")):
@@ -801,19 +805,21 @@ def test_noisy_heuristic_adds_seeded_noise_inside_the_action_box():
         NoisyHeuristic(scripted, spec, -0.1, seed=1)
 
 
-@pytest.mark.parametrize("init_policy", ["heuristic", "random"])
-def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy):
+@pytest.mark.parametrize("init_policy, bc_weight", [("heuristic", 0.4), ("random", 0.0)])
+def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy, bc_weight):
     """collector.init_policy=heuristic: the warm-up's frames are the task's scripted actions
     (squeeze's heuristic pushes its walls at full acceleration: components of exactly +-1, which
     uniform random actions never give); they are counted and stored like other frames, and the
-    updates start after them."""
+    updates start after them. With algo.bc_weight > 0 exactly those rows are flagged as
+    demonstrations, and the actor's updates clone them."""
     from fsc_torchrl.sim import init_taichi
 
     init_taichi("cpu")
     cfg = compose_config([
         "env=squeeze_double_walls", "experiment=cpu/squeeze_double_walls", "collector.mode=sync", "collector.num_envs=2",
         "collector.frames_per_batch=20", "collector.init_random_frames=40", "collector.total_frames=60",
-        f"collector.init_policy={init_policy}", "collector.init_noise=0", "network.hidden=[16,16]", "optim.batch_size=8",
+        f"collector.init_policy={init_policy}", "collector.init_noise=0", f"algo.bc_weight={bc_weight}",
+        "network.hidden=[16,16]", "optim.batch_size=8",
         "env.max_steps=30", "eval.episodes=1", "eval.num_envs=1", "eval.every_frames=100000", "checkpoint.every_frames=100000",
         "progress_bar=false", "plot=false", f"run_dir={tmp_path}"])
     trainer = Trainer(cfg)
@@ -824,8 +830,13 @@ def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy):
     full = (warm_up.abs() == 1.0).float().mean().item()
     if init_policy == "random":
         assert full == 0.0, warm_up
+        assert "demonstration" not in trainer.buffers["task"][:1].keys()  # no cloning: rows as before
         return
     assert full > 0.1, warm_up
+    flags = trainer.buffers["task"][:60]["demonstration"]
+    assert flags[:40].all() and not flags[40:].any()
+    cloned = [float(line.split(",")[1]) for line in open(next(tmp_path.glob("**/actor/bc_fraction.csv")))]
+    assert cloned and all(0.0 <= f <= 1.0 for f in cloned)  # logged by every batch with actor updates
     # the stored rows are the frames of the warm-up collector of the run's seed, every one of them
     from fsc_torchrl.training.collection import session_seed
     from fsc_torchrl.training.warmup import heuristic_warmup_collector

@@ -62,6 +62,7 @@ from torchrl.objectives.utils import (
 )
 
 from .action_penalty import diagnostics, penalty, pretanh_from_action
+from .behaviour_cloning import DEMONSTRATION_KEY, bc_term, check_weight, demonstration_flags
 from .stacked_mlp import cached_leaves, flat_inputs, StackedMLP
 from .twins import NUM_TWINS, share_twin_storage
 
@@ -131,6 +132,12 @@ class SD3Loss(LossModule):
             actor loss). ``u`` is the input of the actor's final ``ScaledTanh`` on the lean
             path, else recovered from the action with ``atanh``.
         pretanh_limit: ``|u|`` below which the penalty is zero. Default 0 (quadratic in ``u``).
+        bc_weight: ``λ >= 0`` of behaviour cloning on demonstration rows
+            (:mod:`~fsc_torchrl.objectives.behaviour_cloning`): each actor's loss gains
+            ``λ · mean|Q_i| · d · f_i · mean_a (π_i(s) - a)²`` on rows whose ``demonstration``
+            flag ``d`` is set. Default 0 (off; the rows need no flag then).
+        bc_q_filter: ``f_i = [Q_i(s, a) > Q_i(s, π_i(s))]``, clone only where the critic rates the
+            demonstration higher (default True); False: ``f_i = 1``.
 
     Calling the loss returns ``loss_actor`` and ``loss_qvalue`` (plus diagnostics) and writes
     the TD error to the ``priority`` key; :meth:`value_loss` and :meth:`actor_loss` can be called
@@ -150,6 +157,8 @@ class SD3Loss(LossModule):
             terminated: the termination flag under ``"next"`` (no bootstrap after it).
                 Defaults to ``"terminated"``.
             priority_weight: importance weights of a prioritized buffer.
+            demonstration: the rows' demonstration flag (read with ``bc_weight > 0``).
+                Defaults to ``"demonstration"``.
         """
 
         action: NestedKey = "action"
@@ -159,6 +168,7 @@ class SD3Loss(LossModule):
         done: NestedKey = "done"
         terminated: NestedKey = "terminated"
         priority_weight: NestedKey = "priority_weight"
+        demonstration: NestedKey = DEMONSTRATION_KEY
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -206,7 +216,10 @@ class SD3Loss(LossModule):
         fast_path: bool = True,
         pretanh_penalty: float = 0.0,
         pretanh_limit: float = 0.0,
+        bc_weight: float = 0.0,
+        bc_q_filter: bool = True,
     ) -> None:
+        bc_weight = check_weight(bc_weight)
         if not pretanh_penalty >= 0:
             raise ValueError(f"pretanh_penalty must be >= 0, got {pretanh_penalty!r}")
         if not pretanh_limit >= 0:
@@ -258,6 +271,7 @@ class SD3Loss(LossModule):
         self.importance_sampling = bool(importance_sampling)
         self.pretanh_penalty = float(pretanh_penalty)
         self.pretanh_limit = float(pretanh_limit)
+        self.bc_weight, self.bc_q_filter = bc_weight, bool(bc_q_filter)
         self.loss_function = loss_function
         low, high = _action_bounds(action_spec, bounds, self.tensor_keys.action)
         device = next(iter(self.parameters()), torch.empty(0)).device
@@ -507,15 +521,25 @@ class SD3Loss(LossModule):
     # -- losses -----------------------------------------------------------------------------
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         """``-Σ_i Q_i(s, π_i(s))``: each actor ascends its own critic (critics are detached);
-        plus the pre-tanh penalty (``pretanh_penalty > 0``, see the class docstring)."""
+        plus the pre-tanh penalty (``pretanh_penalty > 0``) and behaviour cloning on demonstration
+        rows (``bc_weight > 0``), see the class docstring."""
         weights = self._maybe_get_priority_weight(tensordict)
-        _, q, pre = self._actions_and_own_q(tensordict, detach_critic=True, pretanh=True)
+        actions, q, pre = self._actions_and_own_q(tensordict, detach_critic=True, pretanh=True)
         per_sample = -q
         if self.pretanh_penalty > 0:
             per_sample = per_sample + torch.stack([penalty(q_i, u_i, self.pretanh_penalty, self.pretanh_limit)
                                                    for q_i, u_i in zip(q.unbind(0), pre.unbind(0))])
+        extra = {}
+        if self.bc_weight > 0:
+            demonstration = demonstration_flags(tensordict, self.tensor_keys.demonstration)
+            with torch.no_grad():
+                q_demo = self._current_q(tensordict) if self.bc_q_filter else (None, None)
+            terms = [bc_term(q_i, a_i, tensordict.get(self.tensor_keys.action), demonstration, self.bc_weight, qd_i)
+                     for q_i, a_i, qd_i in zip(q.unbind(0), actions.unbind(0), q_demo)]
+            per_sample = per_sample + torch.stack([term for term, _ in terms])
+            extra = {key: torch.stack([d[key] for _, d in terms]).mean() for key in terms[0][1]}
         loss_actor = self._reduce_loss(per_sample.sum(0), tensordict=tensordict, weights=weights)
-        return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre)}
+        return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre), **extra}
 
     def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         """``Σ_i ‖Q_i(s, a) - y_i‖``: critic i regresses onto the target of its own actor."""

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
-from tensordict import TensorDictBase
+from tensordict import NestedKey, TensorDictBase
 from torchrl.objectives import TD3Loss
 from torchrl.objectives.utils import distance_loss
 
 from .action_penalty import diagnostics, penalty, pretanh_from_action
+from .behaviour_cloning import DEMONSTRATION_KEY, bc_term, check_weight, demonstration_flags
 from .stacked_mlp import cached_leaves, flat_inputs, StackedMLP
 
 
@@ -29,11 +32,27 @@ class FastTD3Loss(TD3Loss):
             (:mod:`~fsc_torchrl.objectives.action_penalty`): the actor loss gains
             ``λ · mean|Q_1| · mean(max(|u| - pretanh_limit, 0)²)``. Default 0 (TD3Loss's actor loss).
         pretanh_limit: ``|u|`` below which the penalty is zero. Default 0 (quadratic in ``u``).
+        bc_weight: ``λ >= 0`` of behaviour cloning on demonstration rows
+            (:mod:`~fsc_torchrl.objectives.behaviour_cloning`): the actor loss gains
+            ``λ · mean|Q_1| · d · f · mean_a (π(s) - a)²`` on rows whose ``demonstration`` flag
+            ``d`` is set. Default 0 (off; the rows need no flag then).
+        bc_q_filter: ``f = [Q_1(s, a) > Q_1(s, π(s))]`` (default True); False: ``f = 1``.
         **kwargs: as :class:`~torchrl.objectives.TD3Loss`.
     """
 
+    @dataclass
+    class _AcceptedKeys(TD3Loss._AcceptedKeys):
+        """TD3Loss's keys plus ``demonstration``, the rows' demonstration flag (read with
+        ``bc_weight > 0``). Defaults to ``"demonstration"``."""
+
+        demonstration: NestedKey = DEMONSTRATION_KEY
+
+    tensor_keys: _AcceptedKeys
+    default_keys = _AcceptedKeys
+
     def __init__(self, actor_network, qvalue_network, *, fast_path: bool = True, pretanh_penalty: float = 0.0,
-                 pretanh_limit: float = 0.0, **kwargs) -> None:
+                 pretanh_limit: float = 0.0, bc_weight: float = 0.0, bc_q_filter: bool = True, **kwargs) -> None:
+        bc_weight = check_weight(bc_weight)
         if not pretanh_penalty >= 0:
             raise ValueError(f"pretanh_penalty must be >= 0, got {pretanh_penalty!r}")
         if not pretanh_limit >= 0:
@@ -41,6 +60,7 @@ class FastTD3Loss(TD3Loss):
         super().__init__(actor_network, qvalue_network, **kwargs)
         self.pretanh_penalty = float(pretanh_penalty)
         self.pretanh_limit = float(pretanh_limit)
+        self.bc_weight, self.bc_q_filter = bc_weight, bool(bc_q_filter)
         self.fast_path = bool(fast_path)
         self._fast_actor = StackedMLP.from_module(self.actor_network)
         self._fast_critic = StackedMLP.from_module(self.qvalue_network)
@@ -59,10 +79,19 @@ class FastTD3Loss(TD3Loss):
         others = flat_inputs(tensordict, [k for k in keys if k != self.tensor_keys.action])
         return [action if key == self.tensor_keys.action else others.pop(0) for key in keys]
 
+    def _behaviour_cloning(self, tensordict: TensorDictBase, q_first: torch.Tensor, action: torch.Tensor,
+                           q_demo) -> tuple[torch.Tensor, dict]:
+        """The per-row cloning term of the actor loss and its diagnostics (``q_demo``: a callable
+        giving ``Q_1(s, a)`` of the rows, called only with the Q-filter)."""
+        with torch.no_grad():
+            q_demo = q_demo() if self.bc_q_filter else None
+        return bc_term(q_first, action, tensordict.get(self.tensor_keys.action),
+                       demonstration_flags(tensordict, self.tensor_keys.demonstration), self.bc_weight, q_demo)
+
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         if not self.fast_path_active:
-            if self.pretanh_penalty > 0:
-                return self._vmap_actor_loss_with_penalty(tensordict)
+            if self.pretanh_penalty > 0 or self.bc_weight > 0:
+                return self._vmap_actor_loss_with_extras(tensordict)
             return super().actor_loss(tensordict)
         weights = self._maybe_get_priority_weight(tensordict)
         actor, critic = self._fast_actor, self._fast_critic
@@ -84,13 +113,20 @@ class FastTD3Loss(TD3Loss):
         per_sample = -q_first
         if self.pretanh_penalty > 0:
             per_sample = per_sample + penalty(q_first, pre, self.pretanh_penalty, self.pretanh_limit)
+        extra = {}
+        if self.bc_weight > 0:
+            first = cached_leaves(self, critic, "qvalue_network_params", detach=True, index=0)
+            term, extra = self._behaviour_cloning(
+                tensordict, q_first, action.view(*batch, -1),
+                lambda: critic(first, flat_inputs(tensordict, critic.in_keys), stacked=False).view(batch))
+            per_sample = per_sample + term
         loss_actor = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
         return loss_actor, {"state_action_value_actor": torch.cat([q_first.detach().unsqueeze(0), q_others]),
-                            **diagnostics(pre)}
+                            **diagnostics(pre), **extra}
 
-    def _vmap_actor_loss_with_penalty(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
-        """TD3Loss's actor loss (networks the lean path does not read) plus the pre-tanh penalty,
-        ``u`` recovered from the action."""
+    def _vmap_actor_loss_with_extras(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
+        """TD3Loss's actor loss (networks the lean path does not read) plus the pre-tanh penalty
+        (``u`` recovered from the action) and behaviour cloning."""
         weights = self._maybe_get_priority_weight(tensordict)
         td = tensordict.select(*self.actor_network.in_keys, strict=False)
         with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
@@ -100,9 +136,20 @@ class FastTD3Loss(TD3Loss):
         q = self._vmap_qvalue_network00(critic_td, self._cached_detach_qvalue_network_params).get(
             self.tensor_keys.state_action_value).squeeze(-1)
         pre = pretanh_from_action(action, self.min_action, self.max_action)
-        loss_actor = self._reduce_loss(-q[0] + penalty(q[0], pre, self.pretanh_penalty, self.pretanh_limit), tensordict=tensordict,
-                                       weights=weights)
-        return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre)}
+        per_sample = -q[0]
+        if self.pretanh_penalty > 0:
+            per_sample = per_sample + penalty(q[0], pre, self.pretanh_penalty, self.pretanh_limit)
+        extra = {}
+        if self.bc_weight > 0:
+            def q_demo():
+                rows = tensordict.select(*self.qvalue_network.in_keys, strict=False).expand(self.num_qvalue_nets,
+                                                                                           *tensordict.batch_size)
+                return self._vmap_qvalue_network00(rows, self._cached_detach_qvalue_network_params).get(
+                    self.tensor_keys.state_action_value).squeeze(-1)[0]
+            term, extra = self._behaviour_cloning(tensordict, q[0], action, q_demo)
+            per_sample = per_sample + term
+        loss_actor = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
+        return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre), **extra}
 
     def value_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         if not self.fast_path_active:

@@ -42,8 +42,9 @@ from .environment import EnvSpecs
 from .networks import make_actor, make_qvalue, make_state_value, make_stochastic_actor
 
 
-#: actor-loss diagnostics logged as ``actor/<name>`` (:func:`fsc_torchrl.objectives.action_penalty.diagnostics`)
-ACTOR_DIAGNOSTICS = ("pretanh_abs", "saturated_fraction")
+#: actor-loss diagnostics logged as ``actor/<name>`` (:func:`fsc_torchrl.objectives.action_penalty.diagnostics`,
+#: :func:`fsc_torchrl.objectives.behaviour_cloning.bc_term`)
+ACTOR_DIAGNOSTICS = ("pretanh_abs", "saturated_fraction", "bc_fraction", "bc_error")
 
 
 def adam(params, lr: float) -> torch.optim.Adam:
@@ -404,10 +405,11 @@ class TrustRegionPolicyOptimization(Algorithm):
 
 
 # -- builders ---------------------------------------------------------------------------------------
-def _pretanh(algo_cfg: DictConfig) -> dict:
-    """The pre-tanh penalty options of an algo config (absent: off)."""
+def _actor_terms(algo_cfg: DictConfig) -> dict:
+    """The actor-loss terms of an algo config: the pre-tanh penalty and behaviour cloning (absent: off)."""
     return {"pretanh_penalty": float(algo_cfg.get("pretanh_penalty", 0.0)),
-            "pretanh_limit": float(algo_cfg.get("pretanh_limit", 0.0))}
+            "pretanh_limit": float(algo_cfg.get("pretanh_limit", 0.0)),
+            "bc_weight": algo_cfg.get("bc_weight", 0.0), "bc_q_filter": bool(algo_cfg.get("bc_q_filter", True))}
 
 
 def _deterministic(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorithm:
@@ -417,13 +419,13 @@ def _deterministic(cfg: DictConfig, specs: EnvSpecs, guide_bits: int) -> Algorit
     if algo.name == "td3":
         loss = FastTD3Loss(actor, critic, action_spec=specs.action_spec, policy_noise=algo.policy_noise,
                            noise_clip=algo.noise_clip, loss_function=algo.loss_function,
-                           **_pretanh(algo))
+                           **_actor_terms(algo))
         policy = actor  # TD3Loss keeps the actor's own parameters (no stacking)
     else:
         common = dict(action_spec=specs.action_spec, num_samples=cfg.target_samples, beta=algo.beta,
                       policy_noise=algo.policy_noise, noise_clip=algo.noise_clip,
                       importance_sampling=algo.importance_sampling, loss_function=algo.loss_function,
-                      **_pretanh(algo))
+                      **_actor_terms(algo))
         if algo.name == "sd3":
             loss = SD3Loss(actor, critic, **common)
         else:

@@ -146,9 +146,9 @@ def validate_config(cfg: DictConfig) -> None:
     if isinstance(random_frames, bool) or not isinstance(random_frames, int) or random_frames < 0 or random_frames % fpb:
         raise ValueError(f"collector.init_random_frames={col.init_random_frames} must be a non-negative "
                          f"multiple of collector.frames_per_batch={fpb}")
-    from .warmup import check_init_policy
+    from .warmup import behaviour_cloning, check_init_policy
 
-    check_init_policy(cfg, on_policy=cfg.algo.family == ON_POLICY)
+    behaviour_cloning(cfg, check_init_policy(cfg, on_policy=cfg.algo.family == ON_POLICY))
     optim = cfg.optim
     for name in ("utd_ratio", "lr_actor", "lr_critic", "reward_scale"):
         if name in optim:

@@ -39,6 +39,7 @@ from torchrl.record.loggers import generate_exp_name
 
 from .. import keys
 from ..modules.observation_norm import fit_observation_norm, has_observation_norm, is_fitted
+from ..objectives.behaviour_cloning import DEMONSTRATION_KEY
 from . import checkpoint as ckpt
 from .algorithms import Algorithm, make_algorithm
 from .baselines import load_baselines
@@ -57,7 +58,7 @@ from .run_lock import RunDirLock
 from .seeding import (env_rng_state, global_rng_state, module_generators, seed_everything, set_env_rng_state,
                       set_global_rng_state)
 from .tables import jsonable, paper_metrics
-from .warmup import heuristic_warmup_collector, scripted_controller
+from .warmup import behaviour_cloning, heuristic_warmup_collector, scripted_controller
 
 log = logging.getLogger(__name__)
 
@@ -159,6 +160,8 @@ class Trainer:
         self.init_policy = cfg.collector.get("init_policy", "random")  # checked by validate_config
         if self.init_policy == "heuristic":  # the task must have one: fail before any simulation
             scripted_controller(self.eval_env, cfg.env_name)
+        # algo.bc_weight > 0: every row carries the demonstration flag, True on the warm-up's
+        self.flags_demonstrations = behaviour_cloning(cfg, self.init_policy)
         self.algorithm: Algorithm = make_algorithm(cfg, self.specs)
         self._build_policy()
         self._build_replay()
@@ -427,15 +430,19 @@ class Trainer:
         """The batches of the rest of the run: the heuristic warm-up's (if any), then the run
         collector's; ``self.collector`` is the one collecting (on_batch hooks may reach it).
         Closing the generator shuts that collector down."""
-        # (collector factory, whether it owns its env, whether its episodes end with it)
-        stages = ((self._warmup_collector, True, True), (self._collector, self.mode == "async", False))
-        for make, owns_env, episodes_end in stages:
+        # (collector factory, whether it owns its env, whether its episodes end with it, whether
+        # a demonstrator acts in it)
+        stages = ((self._warmup_collector, True, True, True), (self._collector, self.mode == "async", False, False))
+        for make, owns_env, episodes_end, demonstrates in stages:
             collector = make()
             if collector is None:
                 continue
             self.collector = collector
             try:
-                yield from collector
+                for batch in collector:
+                    if self.flags_demonstrations:
+                        batch.set(DEMONSTRATION_KEY, torch.full(batch.batch_size, demonstrates, dtype=torch.bool))
+                    yield batch
             finally:
                 # sync: the env's generators go into the last checkpoint; async: the worker closes its env
                 collector.shutdown(close_env=owns_env)

@@ -13,6 +13,11 @@ in a lifted spoon), the critic of an off-policy run has nothing to learn from, a
 settles on doing nothing. Seeding the replay with the scripted controller's episodes is the
 standard remedy (demonstrations in the replay, as in DDPGfD); the run then learns off-policy as
 usual, and its controller owes the heuristic only its first replay rows.
+
+With ``algo.bc_weight > 0`` the warm-up's rows are flagged as demonstrations, and the actor also
+imitates them where its critic rates them above its own actions
+(:mod:`fsc_torchrl.objectives.behaviour_cloning`): without it, the actor left the scripted
+behaviour as soon as updates started (scoop_target_balls, docs/results/scoop_target_balls_warmup/).
 """
 
 from __future__ import annotations
@@ -61,6 +66,29 @@ def check_init_policy(cfg: DictConfig, on_policy: bool) -> str:
         if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not noise >= 0.0:
             raise ValueError(f"collector.init_noise={noise!r} must be a number >= 0")
     return policy
+
+
+def behaviour_cloning(cfg: DictConfig, init_policy: str) -> bool:
+    """Whether the run clones its warm-up's demonstrations (``algo.bc_weight > 0``: the trainer
+    flags the warm-up's rows, :mod:`fsc_torchrl.objectives.behaviour_cloning`); a ValueError
+    naming a bad weight or a run without demonstrations or without a deterministic actor."""
+    from ..objectives.behaviour_cloning import check_weight
+    from .config import DETERMINISTIC
+
+    weight = cfg.algo.get("bc_weight", 0.0)
+    try:
+        weight = check_weight(weight)
+    except ValueError as err:
+        raise ValueError(f"algo.{err}") from None
+    if weight == 0:
+        return False
+    if cfg.algo.family != DETERMINISTIC:
+        raise ValueError(f"algo.bc_weight={weight}: behaviour cloning is a term of the deterministic actors' loss "
+                         f"(td3 and the sd3 family), not of algo={cfg.algo.name}")
+    if init_policy != "heuristic":
+        raise ValueError(f"algo.bc_weight={weight} needs demonstrations: collector.init_policy=heuristic "
+                         f"(got {init_policy!r})")
+    return True
 
 
 def scripted_controller(env, env_name: str):
