@@ -734,8 +734,8 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
 
 
 SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "scoop_balls", "balance_ball")
-#: those a 4-episode check can tell from random actions; scoop_balls' controller is within ~1 s.e.
-#: of them over 64 episodes (108.9 +- 21.8 against 77.2 +- 17.5, docs/results/cpu_500k/README.md)
+#: those a 4-episode check can tell from random actions; scoop_balls' cannot: one episode scores
+#: 0, 1 or 2 balls (per-episode std ~100-140 around means of ~50-110, docs/results/cpu_500k/README.md)
 CLEARLY_ABOVE_RANDOM = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "balance_ball")
 
 
