@@ -15,9 +15,10 @@ standard remedy (demonstrations in the replay, as in DDPGfD); the run then learn
 usual, and its controller owes the heuristic only its first replay rows.
 
 With ``algo.bc_weight > 0`` the warm-up's rows are flagged as demonstrations, and the actor also
-imitates them where its critic rates them above its own actions
-(:mod:`fsc_torchrl.objectives.behaviour_cloning`): without it, the actor left the scripted
-behaviour as soon as updates started (scoop_target_balls, docs/results/scoop_target_balls_warmup/).
+imitates them (by default only where its critic rates them above its own actions,
+:mod:`fsc_torchrl.objectives.behaviour_cloning`): without it, the actor left the scripted
+behaviour as soon as updates started (scoop_target_balls, docs/results/scoop_target_balls_warmup/,
+where cloning did not keep it either).
 """
 
 from __future__ import annotations
