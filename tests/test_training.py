@@ -819,6 +819,7 @@ def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy, bc
         "env=squeeze_double_walls", "experiment=cpu/squeeze_double_walls", "collector.mode=sync", "collector.num_envs=2",
         "collector.frames_per_batch=20", "collector.init_random_frames=40", "collector.total_frames=60",
         f"collector.init_policy={init_policy}", "collector.init_noise=0", f"algo.bc_weight={bc_weight}",
+        "algo.bc_q_filter=false",  # every flagged row is cloned: bc_fraction is the flagged share of a batch
         "network.hidden=[16,16]", "optim.batch_size=8",
         "env.max_steps=30", "eval.episodes=1", "eval.num_envs=1", "eval.every_frames=100000", "checkpoint.every_frames=100000",
         "progress_bar=false", "plot=false", f"run_dir={tmp_path}"])
@@ -835,8 +836,9 @@ def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy, bc
     assert full > 0.1, warm_up
     flags = trainer.buffers["task"][:60]["demonstration"]
     assert flags[:40].all() and not flags[40:].any()
+    # the actor's updates read the flags: from replays where 40 of 40..60 rows are flagged
     cloned = [float(line.split(",")[1]) for line in open(next(tmp_path.glob("**/actor/bc_fraction.csv")))]
-    assert cloned and all(0.0 <= f <= 1.0 for f in cloned)  # logged by every batch with actor updates
+    assert cloned and all(0.3 < f <= 1.0 for f in cloned), cloned
     # the stored rows are the frames of the warm-up collector of the run's seed, every one of them
     from fsc_torchrl.training.collection import session_seed
     from fsc_torchrl.training.warmup import heuristic_warmup_collector

@@ -533,7 +533,7 @@ class SD3Loss(LossModule):
         if self.bc_weight > 0:
             demonstration = demonstration_flags(tensordict, self.tensor_keys.demonstration)
             with torch.no_grad():
-                q_demo = self._current_q(tensordict) if self.bc_q_filter else (None, None)
+                q_demo = self._current_q(tensordict) if self.bc_q_filter else (None,) * NUM_TWINS
             terms = [bc_term(q_i, a_i, tensordict.get(self.tensor_keys.action), demonstration, self.bc_weight, qd_i)
                      for q_i, a_i, qd_i in zip(q.unbind(0), actions.unbind(0), q_demo)]
             per_sample = per_sample + torch.stack([term for term, _ in terms])

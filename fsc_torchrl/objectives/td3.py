@@ -79,14 +79,21 @@ class FastTD3Loss(TD3Loss):
         others = flat_inputs(tensordict, [k for k in keys if k != self.tensor_keys.action])
         return [action if key == self.tensor_keys.action else others.pop(0) for key in keys]
 
-    def _behaviour_cloning(self, tensordict: TensorDictBase, q_first: torch.Tensor, action: torch.Tensor,
-                           q_demo) -> tuple[torch.Tensor, dict]:
-        """The per-row cloning term of the actor loss and its diagnostics (``q_demo``: a callable
-        giving ``Q_1(s, a)`` of the rows, called only with the Q-filter)."""
+    def _per_sample_actor_loss(self, tensordict: TensorDictBase, q_first: torch.Tensor, action: torch.Tensor,
+                               pre: torch.Tensor, q_demo) -> tuple[torch.Tensor, dict]:
+        """``-Q_1(s, π(s))`` per row plus the pre-tanh penalty and the cloning term where they are
+        on, and the cloning diagnostics (``q_demo``: a callable giving ``Q_1(s, a)`` of the rows,
+        called only with the Q-filter). Shared by the lean and the vmap path."""
+        per_sample = -q_first
+        if self.pretanh_penalty > 0:
+            per_sample = per_sample + penalty(q_first, pre, self.pretanh_penalty, self.pretanh_limit)
+        if not self.bc_weight > 0:
+            return per_sample, {}
         with torch.no_grad():
             q_demo = q_demo() if self.bc_q_filter else None
-        return bc_term(q_first, action, tensordict.get(self.tensor_keys.action),
-                       demonstration_flags(tensordict, self.tensor_keys.demonstration), self.bc_weight, q_demo)
+        term, extra = bc_term(q_first, action, tensordict.get(self.tensor_keys.action),
+                              demonstration_flags(tensordict, self.tensor_keys.demonstration), self.bc_weight, q_demo)
+        return per_sample + term, extra
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         if not self.fast_path_active:
@@ -110,16 +117,10 @@ class FastTD3Loss(TD3Loss):
             q_others = critic(cached_leaves(self, critic, "qvalue_network_params", detach=True, index=slice(1, None)),
                               inputs).view(self.num_qvalue_nets - 1, *batch)
         pre = pre.view(*batch, -1)
-        per_sample = -q_first
-        if self.pretanh_penalty > 0:
-            per_sample = per_sample + penalty(q_first, pre, self.pretanh_penalty, self.pretanh_limit)
-        extra = {}
-        if self.bc_weight > 0:
-            first = cached_leaves(self, critic, "qvalue_network_params", detach=True, index=0)
-            term, extra = self._behaviour_cloning(
-                tensordict, q_first, action.view(*batch, -1),
-                lambda: critic(first, flat_inputs(tensordict, critic.in_keys), stacked=False).view(batch))
-            per_sample = per_sample + term
+        per_sample, extra = self._per_sample_actor_loss(
+            tensordict, q_first, action.view(*batch, -1), pre,
+            lambda: critic(cached_leaves(self, critic, "qvalue_network_params", detach=True, index=0),
+                           flat_inputs(tensordict, critic.in_keys), stacked=False).view(batch))
         loss_actor = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
         return loss_actor, {"state_action_value_actor": torch.cat([q_first.detach().unsqueeze(0), q_others]),
                             **diagnostics(pre), **extra}
@@ -136,18 +137,13 @@ class FastTD3Loss(TD3Loss):
         q = self._vmap_qvalue_network00(critic_td, self._cached_detach_qvalue_network_params).get(
             self.tensor_keys.state_action_value).squeeze(-1)
         pre = pretanh_from_action(action, self.min_action, self.max_action)
-        per_sample = -q[0]
-        if self.pretanh_penalty > 0:
-            per_sample = per_sample + penalty(q[0], pre, self.pretanh_penalty, self.pretanh_limit)
-        extra = {}
-        if self.bc_weight > 0:
-            def q_demo():
-                rows = tensordict.select(*self.qvalue_network.in_keys, strict=False).expand(self.num_qvalue_nets,
-                                                                                           *tensordict.batch_size)
-                return self._vmap_qvalue_network00(rows, self._cached_detach_qvalue_network_params).get(
-                    self.tensor_keys.state_action_value).squeeze(-1)[0]
-            term, extra = self._behaviour_cloning(tensordict, q[0], action, q_demo)
-            per_sample = per_sample + term
+        def q_demo():
+            rows = tensordict.select(*self.qvalue_network.in_keys, strict=False).expand(self.num_qvalue_nets,
+                                                                                       *tensordict.batch_size)
+            return self._vmap_qvalue_network00(rows, self._cached_detach_qvalue_network_params).get(
+                self.tensor_keys.state_action_value).squeeze(-1)[0]
+
+        per_sample, extra = self._per_sample_actor_loss(tensordict, q[0], action, pre, q_demo)
         loss_actor = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
         return loss_actor, {"state_action_value_actor": q.detach(), **diagnostics(pre), **extra}
 
