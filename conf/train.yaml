@@ -35,6 +35,10 @@ network:
   critic_layer_norm: false    # LayerNorm in the critics' hidden layers
   obs_norm: false             # normalise observations in every network by mean/std of the warm-up frames (frozen, in checkpoints)
 
+residual:                     # residual control (fsc_torchrl.envs.residual): the env acts with clip(h(s) + scale * action)
+  base: none                  # none | heuristic: h is the task's scripted controller, the policy learns a correction
+  scale: 0.2                  # action units (the box is [-1, 1]); used with base=heuristic
+
 target_samples: 10            # K, next actions sampled per state by the SD3-family targets (paper: 50)
 
 optim:

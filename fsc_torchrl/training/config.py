@@ -149,6 +149,9 @@ def validate_config(cfg: DictConfig) -> None:
     from .warmup import behaviour_cloning, check_init_policy
 
     behaviour_cloning(cfg, check_init_policy(cfg, on_policy=cfg.algo.family == ON_POLICY))
+    from .environment import residual_config
+
+    residual_config(cfg)
     optim = cfg.optim
     for name in ("utd_ratio", "lr_actor", "lr_critic", "reward_scale"):
         if name in optim:

@@ -8,7 +8,9 @@ Transforms (TorchRL's own):
 * ``RewardSum`` / ``StepCounter``: ``episode_reward`` and ``step_count`` for the training logs;
 * the fluid-feature transform of the ``features`` group (``fsc_torchrl.features.make_features``);
 * ``ExcludeTransform("fluid_velocity")``: the raw field (``[2, 64, 64]`` per state, 100x the
-  state vector) never reaches the collector's batches or the replay buffer.
+  state vector) never reaches the collector's batches or the replay buffer;
+* ours, with ``residual.base=heuristic``: :class:`~fsc_torchrl.envs.residual.ResidualAction`,
+  the policy's action corrects the task's scripted controller (residual control).
 """
 
 from __future__ import annotations
@@ -67,6 +69,27 @@ def make_base_env(env_name: str, env_cfg: DictConfig, num_envs: int, seed: int, 
     return make_env(env_name, num_envs=num_envs, device=device, seed=seed, **env_options(env_cfg, **overrides))
 
 
+def residual_config(cfg: DictConfig) -> Optional[float]:
+    """The residual scale of run config ``cfg`` (``residual.base=heuristic``), None without one
+    (``residual.base=none``, or a config saved before the option existed); a ValueError naming a
+    bad value or a combination that cannot hold."""
+    from ..envs.residual import RESIDUAL_BASES, check_residual_scale
+
+    residual = cfg.get("residual", None) or {}
+    base = residual.get("base", "none")
+    if base not in RESIDUAL_BASES:
+        raise ValueError(f"unknown residual.base={base!r}; valid: {list(RESIDUAL_BASES)}")
+    if base == "none":
+        return None
+    if is_gym_env(cfg.env):
+        raise ValueError(f"residual.base=heuristic: env {cfg.env_name!r} (gym {cfg.env.gym_id}) has no scripted controller")
+    scale = check_residual_scale(residual.get("scale", None))
+    if cfg.get("collector", {}).get("init_policy", "random") == "heuristic":
+        raise ValueError("collector.init_policy=heuristic with residual.base=heuristic: the warm-up would add the "
+                         "heuristic's action to itself; warm up with init_policy=random (a random residual)")
+    return scale
+
+
 def make_feature_transform(features_cfg: DictConfig, env_name: str, quality: Optional[str]):
     """The fluid-feature transform of the ``features`` group (None for ``none``)."""
     kind = features_cfg.kind
@@ -83,8 +106,10 @@ def make_feature_transform(features_cfg: DictConfig, env_name: str, quality: Opt
     return make_features(kind, env_name, quality, **options)
 
 
-def _training_transforms(feature_transform, drop_field: bool, timed: bool) -> Compose:
+def _training_transforms(feature_transform, drop_field: bool, timed: bool, residual=None) -> Compose:
     transforms = [InitTracker(), RewardSum(), StepCounter()]
+    if residual is not None:  # inverse transforms run last to first: it runs right before the timer's
+        transforms.insert(0, residual)
     if timed:  # first: it times the base env's step alone
         from .collection import StepTimer
 
@@ -103,6 +128,9 @@ def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality
     ``timed``: also write each step's simulator time (:class:`~.collection.StepTimer`, the
     training env's ``sim_seconds``).
 
+    With ``residual.base=heuristic`` the env acts with the task's heuristic plus ``residual.scale`` x
+    the policy's action (:class:`~fsc_torchrl.envs.residual.ResidualAction`).
+
     ``quality`` evaluates at the other env quality than the run's (64² <-> 128²): the features are
     still those of the training quality, so this works only for features that do not depend on
     the field's resolution (``none``, ``pooled``); others raise a ValueError saying so.
@@ -120,7 +148,13 @@ def make_env(cfg: DictConfig, *, num_envs: int, seed: int, device="cpu", quality
     features = make_feature_transform(cfg.features, env_name, train_quality)
     # drop_field: the feature transform already removes the field
     drop = keys.FLUID_VELOCITY in base.observation_spec.keys() and not cfg.features.get("drop_field", False)
-    env = TransformedEnv(base, _training_transforms(features, drop, timed))
+    scale = residual_config(cfg)
+    residual = None
+    if scale is not None:
+        from ..envs.residual import ResidualAction
+
+        residual = ResidualAction(base, scale)
+    env = TransformedEnv(base, _training_transforms(features, drop, timed, residual))
     try:
         env.observation_spec  # the feature transform checks the field's shape here
     except ValueError as err:

@@ -20,7 +20,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from .config import ROLLOUT_FILE
-from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_env
+from .environment import EnvSpecs, episode_length, fluid_env, is_gym_env, make_env, residual_config
 from .evaluation import EvalResult, run_episodes, save_gif
 from .tables import columns_for, jsonable, markdown_table, paper_metrics
 
@@ -109,6 +109,9 @@ def build_setup(cfg: DictConfig) -> EvalSetup:
     else:
         run_cfg = _baseline_run_config(cfg.env_name)
     quality = _apply_env_overrides(run_cfg, env_overrides)
+    if cfg.policy not in AGENT_POLICIES and run_cfg.get("residual") is not None:
+        with open_dict(run_cfg):  # a baseline acts on the task itself, not as a residual of the heuristic
+            run_cfg.residual.base = "none"
     if not is_gym_env(run_cfg.env):
         from ..sim import init_taichi
 
@@ -122,7 +125,9 @@ def build_setup(cfg: DictConfig) -> EvalSetup:
             raise ValueError(f"the checkpoint's networks read {agent.specs.observation_dim}-D observations but this "
                              f"env gives {specs.observation_dim}-D ones (features={run_cfg.features.kind})")
         prefix = "pretrained " if cfg.policy == "pretrained" else ""
-        return EvalSetup(run_cfg, env, agent.policy, label=f"{prefix}{run_cfg.algo.name} ({agent.frames} frames)",
+        scale = residual_config(run_cfg)
+        residual = "" if scale is None else f", residual x{scale:g} of the heuristic"
+        return EvalSetup(run_cfg, env, agent.policy, label=f"{prefix}{run_cfg.algo.name} ({agent.frames} frames{residual})",
                          q_fn=agent.algorithm.q_value, gamma=gamma, frames=agent.frames, checkpoint=str(agent.checkpoint))
     if cfg.policy == "heuristic":
         base = fluid_env(env)
