@@ -44,20 +44,16 @@ def test_a_zero_residual_is_the_heuristic_and_a_saturated_one_is_the_clipped_act
     plain = make_env(TASK, num_envs=2, seed=3)
     heuristic = make_heuristic(plain)
     expected = _episode(plain, lambda td: torch.as_tensor(heuristic.actions()))
-    plain.close()
-    base = make_env(TASK, num_envs=2, seed=3)
-    residual = TransformedEnv(base, ResidualAction(base, scale=0.3))
-    zero = _episode(residual, lambda td: torch.zeros(2, 3))
-    base.close()
-    assert torch.equal(zero[0], expected[0]) and torch.equal(zero[1], expected[1])
-    # scale 2 and a residual of +1: h + 2 >= 1 everywhere, so the env receives the box's corner
-    base = make_env(TASK, num_envs=2, seed=3)
-    saturated = TransformedEnv(base, ResidualAction(base, scale=2.0))
-    corner = _episode(saturated, lambda td: torch.ones(2, 3))
-    base.close()
-    plain = make_env(TASK, num_envs=2, seed=3)
+    plain.set_seed(3)  # the same initial states again
     ones = _episode(plain, lambda td: torch.ones(2, 3))
     plain.close()
+    base = make_env(TASK, num_envs=2, seed=3)
+    zero = _episode(TransformedEnv(base, ResidualAction(base, scale=0.3)), lambda td: torch.zeros(2, 3))
+    assert torch.equal(zero[0], expected[0]) and torch.equal(zero[1], expected[1])
+    # scale 2 and a residual of +1: h + 2 >= 1 everywhere, so the env receives the box's corner
+    base.set_seed(3)
+    corner = _episode(TransformedEnv(base, ResidualAction(base, scale=2.0)), lambda td: torch.ones(2, 3))
+    base.close()
     assert torch.equal(corner[0], ones[0]) and torch.equal(corner[1], ones[1])
     assert not torch.equal(corner[1], zero[1])
 
