@@ -733,8 +733,9 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
         comparison.above_random({"mean": 1.0, "std": 0.0}, {"mean": 0.0, "se": 0.0})
 
 
-SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "scoop_balls", "balance_ball")
-#: those a 4-episode check can tell from random actions; scoop_balls' cannot: one episode scores
+SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "scoop_balls", "scoop_target_balls",
+                       "balance_ball")
+#: those a 4-episode check can tell from random actions; the scoop tasks' cannot: one episode scores
 #: 0, 1 or 2 balls (per-episode std 90-190 around means of 50-190, docs/results/cpu_500k/README.md)
 CLEARLY_ABOVE_RANDOM = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "balance_ball")
 

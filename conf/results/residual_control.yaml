@@ -19,6 +19,7 @@ evaluations:
   evaluation_256:
     episodes: 256
     title: 256 episodes
+compare_on: evaluation_256    # the task's baselines are on 256 episodes too (fsc_torchrl/training/baselines.json)
 budgets:
   cpu:
     experiment: cpu_500k
