@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import check_env_specs
 
 from fsc_torchrl.envs import make_env
 from fsc_torchrl.envs.heuristics import make_heuristic
@@ -77,6 +78,7 @@ def test_the_run_config_builds_the_residual_env():
     env = make_run_env(cfg, num_envs=1, seed=0)
     residuals = [t for t in env.transform if isinstance(t, ResidualAction)]
     assert len(residuals) == 1 and residuals[0].scale == 0.25
+    check_env_specs(env)  # the transform leaves every spec as the task's
     env.close()
     plain = make_run_env(compose_config([f"env={TASK}", f"experiment=cpu/{TASK}"]), num_envs=1, seed=0)
     assert not any(isinstance(t, ResidualAction) for t in plain.transform)  # the default: no residual

@@ -108,7 +108,7 @@ def make_feature_transform(features_cfg: DictConfig, env_name: str, quality: Opt
 
 def _training_transforms(feature_transform, drop_field: bool, timed: bool, residual=None) -> Compose:
     transforms = [InitTracker(), RewardSum(), StepCounter()]
-    if residual is not None:  # inverse transforms run last to first: it runs right before the timer's
+    if residual is not None:  # inverses run last to first: the heuristic acts before the timer starts (sim_seconds)
         transforms.insert(0, residual)
     if timed:  # first: it times the base env's step alone
         from .collection import StepTimer
