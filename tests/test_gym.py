@@ -4,6 +4,7 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
 import fsc_torchrl.envs  # noqa: F401  (registers the ids)
 from fsc_torchrl.envs import ENVS, gym_id
@@ -22,7 +23,11 @@ def test_every_env_is_registered():
 @pytest.mark.parametrize("name", CHECKED)
 def test_gymnasium_env_checker(name):
     env = gymnasium.make(gym_id(name), render_mode="rgb_array", render_width=64)
-    check_env(env.unwrapped, skip_render_check=False)
+    # the render check on this env itself: check_env's own would build and reset a second env in
+    # "rgb_array", the only declared mode (one more compile of the task's kernels)
+    assert env.unwrapped.metadata["render_modes"] == ["rgb_array"]
+    check_env(env.unwrapped, skip_render_check=True)
+    env_render_passive_checker(env.unwrapped)
     obs, info = env.reset(seed=0)
     assert obs.dtype == np.float32 and obs.shape == env.observation_space.shape
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())

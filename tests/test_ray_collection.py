@@ -139,14 +139,14 @@ def test_ray_settings_that_cannot_hold_are_refused_by_the_config_check(monkeypat
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("init_policy", ["random", "heuristic"])
-def test_two_ray_workers_train_a_fluid_task_at_small_quality(local_ray, tmp_path, init_policy):
+def test_two_ray_workers_train_a_fluid_task_at_small_quality(local_ray, tmp_path):
     """scoop_balls at small quality on two workers (each with its own Taichi runtime): every
-    learner batch holds both workers' envs, frames and updates are counted once. With
-    init_policy=heuristic the warm-up (one learner batch) runs in this process first, on one
-    batched env of num_envs envs: the same counts."""
+    learner batch holds both workers' envs, frames and updates are counted once. The warm-up
+    (one learner batch) is the task's heuristic, which runs in this process first, on one batched
+    env of num_envs envs: the same counts. (Random warm-up frames collected by the workers are
+    checked on pendulum, in the lost-worker test above: that path does not depend on the task.)"""
     summary = train(compose_config([
-        f"collector.init_policy={init_policy}", "env=scoop_balls", "algo=two_step_sd3", "features=pooled", "env.quality=small", "env.max_steps=10",
+        "collector.init_policy=heuristic", "env=scoop_balls", "algo=two_step_sd3", "features=pooled", "env.quality=small", "env.max_steps=10",
         "collector=ray", "collector.workers=2", "collector.num_envs=2", "collector.frames_per_batch=20",
         "collector.total_frames=80", "collector.init_random_frames=40", "network.hidden=[32,32]", "target_samples=4",
         "optim.batch_size=16", "optim.utd_ratio=0.5", "eval.episodes=2", "eval.num_envs=2", "eval.every_frames=1000",

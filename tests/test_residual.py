@@ -42,13 +42,12 @@ def _episode(env, act):
 
 
 def test_a_zero_residual_is_the_heuristic_and_a_saturated_one_is_the_clipped_action():
-    plain = make_env(TASK, num_envs=2, seed=3)
-    heuristic = make_heuristic(plain)
-    expected = _episode(plain, lambda td: torch.as_tensor(heuristic.actions()))
-    plain.set_seed(3)  # the same initial states again
-    ones = _episode(plain, lambda td: torch.ones(2, 3))
-    plain.close()
-    base = make_env(TASK, num_envs=2, seed=3)
+    base = make_env(TASK, num_envs=2, seed=3)  # one env: set_seed(3) before each episode gives the same starts
+    heuristic = make_heuristic(base)
+    expected = _episode(base, lambda td: torch.as_tensor(heuristic.actions()))
+    base.set_seed(3)
+    ones = _episode(base, lambda td: torch.ones(2, 3))
+    base.set_seed(3)
     zero = _episode(TransformedEnv(base, ResidualAction(base, scale=0.3)), lambda td: torch.zeros(2, 3))
     assert torch.equal(zero[0], expected[0]) and torch.equal(zero[1], expected[1])
     # scale 2 and a residual of +1: h + 2 >= 1 everywhere, so the env receives the box's corner

@@ -806,8 +806,14 @@ def test_noisy_heuristic_adds_seeded_noise_inside_the_action_box():
         NoisyHeuristic(scripted, spec, -0.1, seed=1)
 
 
-@pytest.mark.parametrize("init_policy, bc_weight", [("heuristic", 0.4), ("random", 0.0)])
-def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy, bc_weight):
+def test_rows_carry_no_demonstration_flag_without_cloning(tmp_path):
+    """A run without algo.bc_weight stores its rows as before, with no demonstration flag."""
+    trainer = Trainer(tiny(tmp_path / "run", "collector.total_frames=300"))
+    trainer.run()
+    assert trainer.replay_size() == 300 and "demonstration" not in trainer.buffers["task"][:300].keys()
+
+
+def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path):
     """collector.init_policy=heuristic: the warm-up's frames are the task's scripted actions
     (squeeze's heuristic pushes its walls at full acceleration: components of exactly +-1, which
     uniform random actions never give); they are counted and stored like other frames, and the
@@ -819,7 +825,7 @@ def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy, bc
     cfg = compose_config([
         "env=squeeze_double_walls", "experiment=cpu/squeeze_double_walls", "collector.mode=sync", "collector.num_envs=2",
         "collector.frames_per_batch=20", "collector.init_random_frames=40", "collector.total_frames=60",
-        f"collector.init_policy={init_policy}", "collector.init_noise=0", f"algo.bc_weight={bc_weight}",
+        "collector.init_policy=heuristic", "collector.init_noise=0", "algo.bc_weight=0.4",
         "algo.bc_q_filter=false",  # every flagged row is cloned: bc_fraction is the flagged share of a batch
         "network.hidden=[16,16]", "optim.batch_size=8",
         "env.max_steps=30", "eval.episodes=1", "eval.num_envs=1", "eval.every_frames=100000", "checkpoint.every_frames=100000",
@@ -830,10 +836,6 @@ def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path, init_policy, bc
     assert trainer.counters.updates == int((60 - 40) * float(cfg.optim.utd_ratio))
     warm_up = trainer.buffers["task"][:40]["action"]
     full = (warm_up.abs() == 1.0).float().mean().item()
-    if init_policy == "random":
-        assert full == 0.0, warm_up
-        assert "demonstration" not in trainer.buffers["task"][:1].keys()  # no cloning: rows as before
-        return
     assert full > 0.1, warm_up
     flags = trainer.buffers["task"][:60]["demonstration"]
     assert flags[:40].all() and not flags[40:].any()
