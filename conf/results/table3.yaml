@@ -8,7 +8,7 @@ groups:
   - tasks: [balance_ball]
     methods:
       fedg_on: [algo=two_step_sd3, fedg=on]
-    seeds: {cpu: [0, 1]}                       # seed 2 at budget=cpu not trained yet
+    seeds: {cpu: [0, 1, 2]}
   - tasks: [balance_ball]
     methods:
       fedg_off: [algo=two_step_sd3, fedg=off]  # at budget=cpu seed 2 is the shipped balance_ball controller
