@@ -808,9 +808,11 @@ def test_noisy_heuristic_adds_seeded_noise_inside_the_action_box():
 
 def test_rows_carry_no_demonstration_flag_without_cloning(tmp_path):
     """A run without algo.bc_weight stores its rows as before, with no demonstration flag."""
+    from fsc_torchrl.objectives.behaviour_cloning import DEMONSTRATION_KEY
+
     trainer = Trainer(tiny(tmp_path / "run", "collector.total_frames=300"))
     trainer.run()
-    assert trainer.replay_size() == 300 and "demonstration" not in trainer.buffers["task"][:300].keys()
+    assert trainer.replay_size() == 300 and DEMONSTRATION_KEY not in trainer.buffers["task"][:300].keys()
 
 
 def test_heuristic_warm_up_fills_the_first_replay_rows(tmp_path):
