@@ -7,8 +7,8 @@ with the product weight ``wx*wy*wz`` at each. The same sums can be taken axis by
 that make up the APIC matrix; P2G builds the momentum ``q0 + A off`` incrementally per axis.
 Same math, another summation order: not bit-identical to the solver's loops (roundoff-level).
 
-Standalone kernels with the solver's shapes (20 000 particles sorted by node, 80x48x32 grid,
-20 substeps; 2D: 7 000 particles, 128x128, 40 substeps), one thread, taking turns in one
+Standalone kernels with the solver's shapes (20 000 particles sorted by node in a 0.6 x 0.4 x 0.4 m
+block of the 80x48x32 grid, 20 substeps; 2D: 7 000 particles, 128x128, 40 substeps), one thread, taking turns in one
 process; prints the fastest and the median of ``--reps`` launches and the largest difference.
 
     python docs/benchmark/one_env_3d/stencil_contraction.py
@@ -32,8 +32,8 @@ def stencil(xp):
 
 @ti.data_oriented
 class Case:
-    def __init__(self, dim, n, res, substeps, seed=0):
-        self.dim, self.n, self.substeps, self.inv_dx = dim, n, substeps, float(res[0])
+    def __init__(self, dim, n, res, substeps, dx, lo, hi, seed=0):
+        self.dim, self.n, self.substeps, self.inv_dx = dim, n, substeps, 1.0 / dx
         self.x = ti.Vector.field(dim, ti.f32, shape=(1, n))
         self.v = ti.Vector.field(dim, ti.f32, shape=(1, n))
         self.C = ti.Matrix.field(dim, dim, ti.f32, shape=(1, n))
@@ -41,10 +41,11 @@ class Case:
         self.gv = ti.Vector.field(dim, ti.f32, shape=(1,) + res)
         self.gm = ti.field(ti.f32, shape=(1,) + res)
         rng = np.random.default_rng(seed)
-        hi = [0.9] + [0.5] * (dim - 1)
-        pos = rng.uniform(0.1, hi, size=(n, dim)).astype(np.float32)
+        # a block of fluid in [lo, hi] (metres), at least two cells inside the grid on every side
+        assert all(2 <= l * self.inv_dx and h * self.inv_dx <= r - 3 for l, h, r in zip(lo, hi, res))
+        pos = rng.uniform(lo, hi, size=(n, dim)).astype(np.float32)
         pos = pos[np.lexsort(pos.T[::-1])]  # sorted by cell, as the solver's fluid sort leaves them
-        self.x.from_numpy(pos[None] * np.float32(res[0] / self.inv_dx))
+        self.x.from_numpy(pos[None])
         self.v.from_numpy(rng.normal(size=(1, n, dim)).astype(np.float32))
         self.C.from_numpy(rng.normal(size=(1, n, dim, dim)).astype(np.float32))
         self.m.fill(0.3)
@@ -173,8 +174,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--reps", type=int, default=7)
     args = parser.parse_args()
-    c3 = Case(3, 20000, (80, 48, 32), 20)
-    c2 = Case(2, 7000, (128, 128), 40)
+    # paper3d's grid (dx 0.02 m, 1.6 x 0.96 x 0.64 m) and pool; paper2d's 128^2 grid
+    c3 = Case(3, 20000, (80, 48, 32), 20, dx=0.02, lo=(0.3, 0.1, 0.1), hi=(0.9, 0.5, 0.5))
+    c2 = Case(2, 7000, (128, 128), 40, dx=1 / 128, lo=(0.1, 0.1), hi=(0.9, 0.5))
     runs = (("3D G2P", c3, (c3.g2p_nodes, c3.g2p_axes), lambda c=c3: (c.v.to_numpy(), c.C.to_numpy())),
             ("3D P2G", c3, (c3.p2g_nodes, c3.p2g_axes), lambda c=c3: (c.gv.to_numpy(), c.gm.to_numpy())),
             ("2D G2P", c2, (c2.g2p_nodes, c2.g2p_axes), lambda c=c2: (c.v.to_numpy(), c.C.to_numpy())))
