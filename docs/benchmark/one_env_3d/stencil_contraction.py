@@ -20,14 +20,9 @@ import time
 import numpy as np
 import taichi as ti
 
+from fsc_torchrl.sim.stencil import interior_quadratic_stencil as stencil, stencil_offsets, stencil_weight
+
 ti.init(arch=ti.cpu, cpu_max_num_threads=1, offline_cache=False)
-
-
-@ti.func
-def stencil(xp):
-    base = ti.cast(xp - 0.5, ti.i32)
-    fx = xp - ti.cast(base, ti.f32)
-    return base, fx, [0.5 * (1.5 - fx) ** 2, 0.75 - (fx - 1.0) ** 2, 0.5 * (fx - 0.5) ** 2]
 
 
 @ti.data_oriented
@@ -60,10 +55,8 @@ class Case:
                     base, fx, w = stencil(self.x[0, p] * self.inv_dx)
                     vv = ti.Vector.zero(ti.f32, self.dim)
                     s1 = ti.Matrix.zero(ti.f32, self.dim, self.dim)
-                    for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
-                        wt = 1.0
-                        for a in ti.static(range(self.dim)):
-                            wt *= w[off[a]][a]
+                    for off in ti.static(stencil_offsets(self.dim)):  # the solver's loop
+                        wt = stencil_weight(w, off)
                         g = self.gv[0, base + off]
                         vv += wt * g
                         s1 += wt * g.outer_product(ti.cast(off, ti.f32))
@@ -120,10 +113,8 @@ class Case:
                     mp = self.m[0, p]
                     a = mp * self.C[0, p] / self.inv_dx
                     q0 = mp * self.v[0, p] - a @ fx
-                    for off in ti.static(ti.grouped(ti.ndrange(*([3] * self.dim)))):
-                        wt = 1.0
-                        for d in ti.static(range(self.dim)):
-                            wt *= w[off[d]][d]
+                    for off in ti.static(stencil_offsets(self.dim)):  # the solver's loop
+                        wt = stencil_weight(w, off)
                         idx = base + off
                         self.gv[0, idx] = self.gv[0, idx] + wt * (q0 + a @ off)
                         self.gm[0, idx] = self.gm[0, idx] + wt * mp

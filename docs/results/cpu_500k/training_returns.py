@@ -10,17 +10,18 @@ those rows:
 """
 
 import argparse
-import csv
 import pathlib
 
 import numpy as np
 
+from fsc_torchrl.training.loggers import read_scalar
+from fsc_torchrl.training.plots import TRAIN_RETURN
+
 RUNS = pathlib.Path(__file__).parent / "runs"
 
 
-def per_tenth(path: pathlib.Path, total: int):
-    rows = [(float(f), float(r)) for f, r in csv.reader(path.open()) if f[:1].isdigit()]
-    frames, returns = np.array(rows).T
+def per_tenth(run: pathlib.Path, total: int):
+    frames, returns = read_scalar(run, TRAIN_RETURN)
     bins = [returns[(frames >= k * total / 10) & (frames < (k + 1) * total / 10)] for k in range(10)]
     return [(b.mean(), b.std() / np.sqrt(len(b)), len(b)) for b in bins]
 
@@ -32,7 +33,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{args.task}: mean training-episode return per tenth of {args.frames} frames (last tenth ± s.e.)")
     for run in sorted((RUNS / args.task).glob("*/seed*")):
-        tenths = per_tenth(run / "logs/scalars/train/episode_return.csv", args.frames)
+        tenths = per_tenth(run, args.frames)
         last_mean, last_se, last_n = tenths[-1]
         print(f"{run.parent.name:>13} {run.name}: " + " ".join(f"{m:5.0f}" for m, _, _ in tenths)
               + f"   last {last_mean:.1f} ± {last_se:.1f} ({last_n} log rows)")
