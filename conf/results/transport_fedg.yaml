@@ -2,6 +2,7 @@
 # (experiment=fedg_check/<task>), three seeds; see docs/results/transport_fedg/README.md.
 #   python recipes/reproduce.py results=transport_fedg
 #   python recipes/reproduce.py results=transport_fedg 'only=[transport_x:fedg_on:1]'
+#   python recipes/reproduce.py results=transport_fedg budget=cpu_500k 'only=[transport_x:fedg_off:0]'   # 500k frames, Ray workers
 name: transport_fedg
 describes: "FEDG's learning check on transport_x (issue 15 item 5)"
 groups:
@@ -19,3 +20,12 @@ budgets:
     root: outputs/transport_fedg
     kept: docs/results/transport_fedg/runs
     reports: docs/results/transport_fedg
+  cpu_500k:                          # five times the frames: at 100k no run holds the ball yet
+    experiment: fedg_500k
+    seeds: [0, 1, 2]
+    episodes: 32
+    overrides: [collector=ray]       # simulation beside learning (docs/benchmark/ray_collection/)
+    root: outputs/transport_fedg_500k
+    kept: docs/results/transport_fedg/cpu_500k/runs
+    reports: docs/results/transport_fedg/cpu_500k
+    hours: 8
