@@ -734,10 +734,11 @@ def test_report_pools_evaluation_episodes_beside_the_baselines(tmp_path, monkeyp
 
 
 SHIPPED_CONTROLLERS = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "scoop_balls", "scoop_target_balls",
-                       "balance_ball")
+                       "balance_ball", "transport_x")
 #: those a 4-episode check can tell from random actions; the scoop tasks' cannot: one episode scores
 #: 0, 1 or 2 balls (per-episode std 90-190 around means of 50-190, docs/results/cpu_500k/README.md)
-CLEARLY_ABOVE_RANDOM = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "balance_ball")
+CLEARLY_ABOVE_RANDOM = ("squeeze_double_walls", "squeeze_single_wall", "squeeze_target_balls", "balance_ball",
+                        "transport_x")
 
 
 def test_shipped_controllers_rebuild_and_act_on_their_task():
