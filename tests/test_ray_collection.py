@@ -156,3 +156,25 @@ def test_two_ray_workers_train_a_fluid_task_at_small_quality(local_ray, tmp_path
     assert summary["frames"] == 80 and summary["replay_size"] == 80 and summary["updates"] == 20
     assert summary["episodes"] == 8  # 4 envs (2 per worker, or 2 in the warm-up), 10-step episodes, 80 frames
     assert summary["sim_s"] > 0 and torch.isfinite(torch.tensor(summary["final_eval_return"]))
+
+
+@pytest.mark.slow
+def test_fedg_on_ray_workers_fills_both_buffers_with_the_guides_rows(local_ray, tmp_path):
+    """fedg=on with collector=ray: each worker's acting policy carries its own guide selector, and
+    the learner routes the workers' rows as a local run does: every row to D with guide bit 0, the
+    rows outside Omega also to D_Omega with guide bit 1 and the sub-goal reward."""
+    from fsc_torchrl.training.trainer import GUIDE_BUFFER, TASK_BUFFER, Trainer
+
+    trainer = Trainer(compose_config(TINY_RAY + ["env=pendulum_subgoal", "fedg=on", "algo=two_step_sd3",
+                                                 "fedg.guide_prob=0.5", f"run_dir={tmp_path / 'run'}"]))
+    summary = trainer.run()
+    assert summary["collector_mode"] == "ray" and summary["frames"] == 600 and summary["updates"] == 200
+    task, guide = trainer.buffers[TASK_BUFFER][:], trainer.buffers[GUIDE_BUFFER][:]
+    assert len(task) == 600 and summary["replay_size"] == len(task) + len(guide)
+    in_omega = task["subgoal_reward"].reshape(-1) != 0
+    assert len(guide) == int((~in_omega).sum()) > 0
+    assert (task["guide_bit"] == 0).all() and (guide["guide_bit"] == 1).all()
+    torch.testing.assert_close(guide["next", "reward"], guide["next", "subgoal_reward"].reshape(guide["next", "reward"].shape))
+    # the guide acted on the workers: after the random warm-up, some rows were collected under it, some not
+    active = task["guide_active"].reshape(-1)
+    assert 0 < int(active.sum()) < len(active)
