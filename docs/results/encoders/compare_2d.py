@@ -4,7 +4,7 @@ on the same training frames (128 components: the encoders' latent size; --pca ad
 the mean field. Needs the field stores of recipes/collect_fields.py (outputs/fields/).
 
     python docs/results/encoders/compare_2d.py --before 475a560 --out docs/results/encoders/small_2d_2026-12-23.json
-    python docs/results/encoders/compare_2d.py --quality paper --families scoop --before 1c67f41 --out ...
+    python docs/results/encoders/compare_2d.py --quality paper --families scoop --pca 128 256 --before 1c67f41 --out docs/results/encoders/paper_2d_2026-12-24.json
 """
 
 import argparse
