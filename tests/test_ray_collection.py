@@ -20,6 +20,7 @@ from fsc_torchrl.training.ray_collection import (WorkerLost, make_ray_collector,
 
 from test_collection import Gain, resume_counts_like
 from test_training import TINY as TINY_SYNC
+from test_training import assert_fedg_routing
 
 TINY = [o for o in TINY_SYNC if not o.startswith("collector.mode=")]
 # two workers of 50 frames: learner batches of 100 frames, as TINY's local batches
@@ -163,18 +164,14 @@ def test_fedg_on_ray_workers_fills_both_buffers_with_the_guides_rows(local_ray, 
     """fedg=on with collector=ray: each worker's acting policy carries its own guide selector, and
     the learner routes the workers' rows as a local run does: every row to D with guide bit 0, the
     rows outside Omega also to D_Omega with guide bit 1 and the sub-goal reward."""
-    from fsc_torchrl.training.trainer import GUIDE_BUFFER, TASK_BUFFER, Trainer
+    from fsc_torchrl.training.trainer import Trainer
 
     trainer = Trainer(compose_config(TINY_RAY + ["env=pendulum_subgoal", "fedg=on", "algo=two_step_sd3",
                                                  "fedg.guide_prob=0.5", f"run_dir={tmp_path / 'run'}"]))
     summary = trainer.run()
     assert summary["collector_mode"] == "ray" and summary["frames"] == 600 and summary["updates"] == 200
-    task, guide = trainer.buffers[TASK_BUFFER][:], trainer.buffers[GUIDE_BUFFER][:]
-    assert len(task) == 600 and summary["replay_size"] == len(task) + len(guide)
-    in_omega = task["subgoal_reward"].reshape(-1) != 0
-    assert len(guide) == int((~in_omega).sum()) > 0
-    assert (task["guide_bit"] == 0).all() and (guide["guide_bit"] == 1).all()
-    torch.testing.assert_close(guide["next", "reward"], guide["next", "subgoal_reward"].reshape(guide["next", "reward"].shape))
+    task, guide, _ = assert_fedg_routing(trainer, summary, frames=600)
+    assert len(guide) > 0
     # the guide acted on the workers: after the random warm-up, some rows were collected under it, some not
     active = task["guide_active"].reshape(-1)
     assert 0 < int(active.sum()) < len(active)

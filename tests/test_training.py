@@ -555,25 +555,31 @@ def test_resolution_transfer_keeps_the_field_grid_and_writes_one_row_per_resolut
 
 
 # -- FEDG ----------------------------------------------------------------------------------------------
-def test_fedg_through_the_trainer_on_a_task_with_a_subgoal(tmp_path):
-    """fedg=on on the sanity task with a sub-goal region (Pendulum, pole within 0.5 rad of upright):
-    every row goes to D with guide bit 0, the rows whose state lies outside Omega also to D_Omega
-    with guide bit 1 and the sub-goal reward, and the batches mix both."""
+def assert_fedg_routing(trainer, summary, frames):
+    """FEDG's replay routing after a run: every row in D with guide bit 0; the rows whose state lies
+    outside Omega also in D_Omega, with guide bit 1 and the sub-goal reward. Returns (D, D_Omega, in Omega)."""
     from fsc_torchrl.training.trainer import GUIDE_BUFFER, TASK_BUFFER
 
-    trainer = Trainer(tiny(tmp_path / "run", "env=pendulum_subgoal", "fedg=on", "algo=two_step_sd3"))
-    assert trainer.specs.has_subgoal_reward
-    summary = trainer.run()
-    assert summary["frames"] == 600 and summary["updates"] == 200
-    task = trainer.buffers[TASK_BUFFER][:]
-    guide = trainer.buffers[GUIDE_BUFFER][:]
-    assert len(task) == 600 and summary["replay_size"] == len(task) + len(guide)
+    task, guide = trainer.buffers[TASK_BUFFER][:], trainer.buffers[GUIDE_BUFFER][:]
+    assert len(task) == frames and summary["replay_size"] == len(task) + len(guide)
     in_omega = task["subgoal_reward"].reshape(-1) != 0
-    assert 0 < in_omega.sum() < len(task)  # random swings visit Omega, and leave it
     assert len(guide) == int((~in_omega).sum())
     assert (task["guide_bit"] == 0).all() and (guide["guide_bit"] == 1).all()
     assert (guide["subgoal_reward"] == 0).all()  # D_Omega: states outside Omega only
     torch.testing.assert_close(guide["next", "reward"], guide["next", "subgoal_reward"].reshape(guide["next", "reward"].shape))
+    return task, guide, in_omega
+
+
+def test_fedg_through_the_trainer_on_a_task_with_a_subgoal(tmp_path):
+    """fedg=on on the sanity task with a sub-goal region (Pendulum, pole within 0.5 rad of upright):
+    every row goes to D with guide bit 0, the rows whose state lies outside Omega also to D_Omega
+    with guide bit 1 and the sub-goal reward, and the batches mix both."""
+    trainer = Trainer(tiny(tmp_path / "run", "env=pendulum_subgoal", "fedg=on", "algo=two_step_sd3"))
+    assert trainer.specs.has_subgoal_reward
+    summary = trainer.run()
+    assert summary["frames"] == 600 and summary["updates"] == 200
+    task, guide, in_omega = assert_fedg_routing(trainer, summary, frames=600)
+    assert 0 < in_omega.sum() < len(task)  # random swings visit Omega, and leave it
     assert set(guide["next", "reward"].unique().tolist()) <= {0.0, torch.tensor(0.05).item()}
     mixed = trainer.sampler.sample(32)
     assert len(mixed) == 32 and int(mixed["guide_bit"].sum()) == 16  # fedg.ratio 1:1
