@@ -24,3 +24,31 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+# -- solver reuse (fsc_torchrl.sim.solver_pool): most of the suite's time is Taichi compiling
+# solvers, so the summary says how many were built and how many builds reuse saved
+
+def _pool_counts() -> tuple:
+    from fsc_torchrl.sim.solver_pool import POOL
+    return POOL.built, POOL.reused
+
+
+def pytest_sessionfinish(session):
+    if hasattr(session.config, "workeroutput"):  # a pytest-xdist worker: report to the controller
+        session.config.workeroutput["solver_pool"] = _pool_counts()
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    counts = getattr(node, "workeroutput", {}).get("solver_pool")
+    if counts:
+        totals = getattr(node.config, "_solver_pool_totals", (0, 0))
+        node.config._solver_pool_totals = tuple(t + c for t, c in zip(totals, counts))
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    if hasattr(config, "workeroutput"):
+        return
+    built, reused = getattr(config, "_solver_pool_totals", None) or _pool_counts()
+    terminalreporter.write_line(f"solvers: {built} built (compiled), {reused} reused (fsc_torchrl.sim.solver_pool)")

@@ -34,6 +34,7 @@ from torchrl.envs import EnvBase
 
 from .. import keys
 from ..sim import MPMSolver, SceneLayout, SolverConfig
+from ..sim.solver_pool import acquire_solver
 
 
 @dataclass
@@ -163,7 +164,8 @@ class FluidSolidEnv(EnvBase):
         self._seed_envs(seed)
         layout, _ = task.build_scene(np.random.default_rng(0))
         self.layout: SceneLayout = layout
-        self.solver = MPMSolver(layout, task.solver_config(), self.num_envs, sample_res=task.sample_res)
+        # a solver of the same scene that nobody holds any more, or a new one (compiles)
+        self.solver = acquire_solver(layout, task.solver_config(), self.num_envs, sample_res=task.sample_res)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._field = torch.zeros(self.solver.sampler.shape, dtype=torch.float32)
         promised = (self.num_envs, *field_shape(task, layout))  # what task_specs declares

@@ -31,6 +31,7 @@ class SharedCoupling:
 
     name = "shared"
     bodies_scatter_first = False  # no particle reads another's scatter
+    scratch_fields = ()  # its grid is the solver's
 
     def __init__(self, gv, gm, particles, boundary, dx: float, affine_scale: float):
         self.gv, self.gm, self.p, self.boundary = gv, gm, particles, boundary
@@ -104,6 +105,8 @@ class TwoPhaseCoupling:
         self.gf_b = ti.Vector.field(d, ti.f32, shape=shape)
         self.gvol_f = ti.field(ti.f32, shape=shape)
         self.gf_f = ti.Vector.field(d, ti.f32, shape=shape)
+        #: what a new coupling holds as zeros (MPMSolver.reinitialise)
+        self.scratch_fields = (self.gv_b, self.gm_b, self.gvol_b, self.phi_b, self.gf_b, self.gvol_f, self.gf_f)
 
     @ti.func
     def clear_node(self, b, node):

@@ -50,6 +50,9 @@ class Particles:
             self._sort_start = ti.field(ti.i32, shape=(num_envs, self.n_cells + 1))  # cells, then inactive
             self._sort_fields = [(f, _like(f)) for f in self._per_particle()]
         self.sortable = sortable
+        #: the sort's scratch, zeros in a new pool (MPMSolver.reinitialise)
+        self.scratch_fields = ((self._sort_key, self._sort_start, *(copy for _, copy in self._sort_fields))
+                               if sortable else ())
 
     def _per_particle(self) -> list:
         """Every field with one entry per particle (what a sort moves)."""

@@ -189,7 +189,7 @@ class MPMSolver:
         # does not pay for the whole grid each substep. Starts as the whole grid.
         self.box_lo = ti.Vector.field(d, ti.i32, shape=self.num_envs)
         self.box_end = ti.Vector.field(d, ti.i32, shape=self.num_envs)
-        self.box_end.from_numpy(np.tile(np.asarray(self.res, dtype=np.int32), (self.num_envs, 1)))
+        self._whole_grid_boxes()
 
         fl = layout.fluid
         self.bulk_modulus, self.viscosity, self.tension = fl.bulk_modulus, fl.viscosity, fl.tension
@@ -674,6 +674,23 @@ class MPMSolver:
         self._clear_flags(ids32)
         self.steps[ids] = 0
         self._loaded[ids] = True
+
+    def _whole_grid_boxes(self) -> None:
+        self.box_end.from_numpy(np.tile(np.asarray(self.res, dtype=np.int32), (self.num_envs, 1)))
+
+    def reinitialise(self) -> None:
+        """Bring this solver back to the state of a new one (every env waits for its reset), so
+        that it can serve a new user without recompiling (``solver_pool.py``)."""
+        scratch = [self.gv, self.gm, self.box_lo, self.unstable_flag, *self.coupling.scratch_fields,
+                   *self.p.scratch_fields]
+        if self.schedule == "private_grids":
+            scratch += [self.copy_v, self.copy_m, self.copy_lo, self.copy_end, self.leaving, self.leaving_count,
+                        self.stepping]
+        for field in scratch:  # every state that reset() does not load
+            field.fill(0)
+        self._whole_grid_boxes()
+        self.steps[:] = 0
+        self._loaded[:] = False
 
     @ti.kernel
     def _clear_flags(self, ids: ti.types.ndarray(dtype=ti.i32, ndim=1)):

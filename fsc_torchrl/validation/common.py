@@ -15,6 +15,7 @@ from ..sim import geometry
 from ..sim.config import Domain, FluidMaterial, SolverConfig
 from ..sim.scene import SceneBuilder
 from ..sim.solver import MPMSolver
+from ..sim.solver_pool import acquire_solver
 
 BOUNDARY_CELLS = 3  #: wall thickness of every validation tank (cells)
 SOUND_SPEED_FACTOR = 10.0  #: the speed of sound must exceed the flow speed by this factor
@@ -88,7 +89,7 @@ def make_solver(layout, states: list, gravity_m_s2: float, **config) -> MPMSolve
     """A solver with one env per state of ``states``, reset to them, gravity ``gravity_m_s2``
     along -y and the other :class:`SolverConfig` fields from ``config`` (dt, substeps, ...)."""
     gravity = (0.0, -float(gravity_m_s2)) + (0.0,) * (layout.dim - 2)
-    solver = MPMSolver(layout, SolverConfig(gravity=gravity, **config), num_envs=len(states))
+    solver = acquire_solver(layout, SolverConfig(gravity=gravity, **config), num_envs=len(states))
     solver.reset(states)
     return solver
 
