@@ -11,9 +11,10 @@ from .runtime import available_cores, init_taichi
 from .scene import (BodySpec, Collider, DriverParams, SceneBuilder, SceneLayout, SceneState, SpoutParams,
                     WallParams)
 from .solver import MPMSolver
+from .solver_pool import acquire_solver, set_solver_reuse
 
 __all__ = [
     "BodySpec", "Collider", "Domain", "DriverParams", "ElasticMaterial", "FluidMaterial", "Material", "MPMSolver",
     "SceneBuilder", "SceneLayout", "SceneState", "SolverConfig", "SpoutParams", "WallParams", "available_cores",
-    "geometry", "init_taichi",
+    "acquire_solver", "geometry", "init_taichi", "set_solver_reuse",
 ]
