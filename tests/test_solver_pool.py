@@ -93,13 +93,14 @@ def test_a_solver_still_held_or_of_another_request_is_never_handed_out():
     del held
     other = pool.acquire(layout, CONFIG, 1)  # the first is still in `holder`
     assert other is not holder[0] and pool.built == 2
+    other_id = id(other)
     del other
     assert pool.acquire(layout, CONFIG, 2) is not None and pool.built == 3  # another env count
     assert pool.acquire(layout, SolverConfig(**{**vars(CONFIG), "substeps": 5}), 1) is not None
     assert pool.built == 4  # another config
     assert pool.reused == 0
     again = pool.acquire(layout, CONFIG, 1)  # `other` is free now
-    assert pool.reused == 1 and again is not holder[0]
+    assert pool.reused == 1 and id(again) == other_id
 
 
 def test_an_env_built_again_gets_the_solver_of_one_gone_and_rolls_out_like_a_new_env():
