@@ -2,7 +2,7 @@
 corrupt checkpoints, and one tiny run on a benchmark env (Taichi).
 
 Runs are tiny (a few hundred Pendulum frames, 32-32 networks) so the whole file takes about a
-minute and a half on 2 cores; learning itself is checked by test_learning_pendulum.py (slow).
+minute and a half on 2 cores; learning itself is checked by test_training_slow.py (slow).
 """
 
 import json

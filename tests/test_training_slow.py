@@ -1,5 +1,6 @@
-"""Learning check through the training package (slow): Pendulum-v1 with the cpu/pendulum preset,
-the settings of test_learning_pendulum.py (4000 frames, 1000 random, 64x64, K = 10).
+"""Learning check through the training package (slow): Pendulum-v1 with the cpu/pendulum preset
+(4000 frames, 1000 random, one update per frame, 64x64 MLPs, K = 10). The method's losses in a
+plain TorchRL script: test_sd3_dropin.py (SD3Loss learns there too) and notebook 04 (every loss).
 
 Measured through recipes/train.py on the 2-core machine (seed 0, 5 evaluation episodes):
 two_step_sd3 -384, sd3 -326, td3 -952 (random about -1170); about a minute for two_step_sd3, the one

@@ -1,6 +1,6 @@
 # @package _global_
-# Learning check on Pendulum-v1 in about a minute per algo on one CPU core (the settings of
-# tests/test_learning_pendulum.py): 4000 frames, 1000 random, one update per frame, 64x64 MLPs.
+# Learning check on Pendulum-v1 in about a minute per algo on one CPU core (tests/test_training_slow.py):
+# 4000 frames, 1000 random, one update per frame, 64x64 MLPs.
 #   python recipes/train.py experiment=cpu/pendulum algo=two_step_sd3|sd3|td3
 defaults:
   - override /env: pendulum
