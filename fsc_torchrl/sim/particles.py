@@ -50,7 +50,7 @@ class Particles:
             self._sort_start = ti.field(ti.i32, shape=(num_envs, self.n_cells + 1))  # cells, then inactive
             self._sort_fields = [(f, _like(f)) for f in self._per_particle()]
         self.sortable = sortable
-        #: the sort's scratch, zeros in a new pool (MPMSolver.reinitialise)
+        #: the sort's scratch: zeros in new Particles (MPMSolver.reinitialise)
         self.scratch_fields = ((self._sort_key, self._sort_start, *(copy for _, copy in self._sort_fields))
                                if sortable else ())
 

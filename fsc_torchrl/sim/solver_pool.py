@@ -4,9 +4,9 @@ Taichi compiles an :class:`MPMSolver`'s kernels for that one instance (they are 
 ``@ti.data_oriented`` objects over the instance's own fields, and Taichi 1.7.4's offline cache
 never hits for them; docs/design/measurements.md): building a scene and taking its first step
 costs 5–16 s of compilation, which is most of the time of the test suite and of scripts and
-notebooks that build the same env again after dropping one. Taichi
-1.7 never frees a field either, so a solver that nobody references any more costs its memory
-for good while its compiled kernels are lost.
+notebooks that build the same env again after dropping one. Taichi 1.7 never frees a field
+either, so a solver that nobody references any more costs its memory for good while its
+compiled kernels are lost.
 
 :func:`acquire_solver` keeps every solver it builds. When a caller asks for a solver of the same
 layout, configuration, env count and sampling grid as one that only this pool still references,
