@@ -3,6 +3,7 @@ after its reset it holds exactly what a new solver holds after the same reset (e
 field), so it steps as a new one does; a solver still held, or one of another scene, config or
 env count, is never handed out."""
 
+import dataclasses
 import gc
 
 import numpy as np
@@ -12,7 +13,7 @@ from taichi.lang.field import Field
 
 from fsc_torchrl import keys
 from fsc_torchrl.envs import make_env
-from fsc_torchrl.sim import MPMSolver, SolverConfig
+from fsc_torchrl.sim import MPMSolver
 from fsc_torchrl.sim import solver_pool
 from fsc_torchrl.sim.solver_pool import SolverPool
 
@@ -59,7 +60,7 @@ VARIANTS = {  # together: every schedule, both couplings and the particle sort's
 
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
 def test_a_reused_solver_after_reset_holds_and_does_what_a_new_one_does(variant):
-    config = SolverConfig(**{**vars(CONFIG), **VARIANTS[variant]})
+    config = dataclasses.replace(CONFIG, **VARIANTS[variant])
     layout = mixed_scene(0)[0]
     pool = SolverPool()
     used = pool.acquire(layout, config, 2)
@@ -96,11 +97,15 @@ def test_a_solver_still_held_or_of_another_request_is_never_handed_out():
     other_id = id(other)
     del other
     assert pool.acquire(layout, CONFIG, 2) is not None and pool.built == 3  # another env count
-    assert pool.acquire(layout, SolverConfig(**{**vars(CONFIG), "substeps": 5}), 1) is not None
+    assert pool.acquire(layout, dataclasses.replace(CONFIG, substeps=5), 1) is not None
     assert pool.built == 4  # another config
     assert pool.reused == 0
     again = pool.acquire(layout, CONFIG, 1)  # `other` is free now
     assert pool.reused == 1 and id(again) == other_id
+    del again
+    pool.enabled = False  # what set_solver_reuse(False) does to the process's pool
+    pool.clear()
+    assert pool.acquire(layout, CONFIG, 1) is not None and (pool.built, pool.reused) == (5, 1)
 
 
 def test_an_env_built_again_gets_the_solver_of_one_gone_and_rolls_out_like_a_new_env():

@@ -4,9 +4,9 @@ Taichi compiles an :class:`MPMSolver`'s kernels for that one instance (they are 
 ``@ti.data_oriented`` objects over the instance's own fields, and Taichi 1.7.4's offline cache
 never hits for them; docs/design/measurements.md): building a scene and taking its first step
 costs 5–16 s of compilation, which is most of the time of the test suite and of scripts and
-notebooks that build the same env again after dropping one. Taichi 1.7 never frees a field
-either, so a solver that nobody references any more costs its memory for good while its
-compiled kernels are lost.
+notebooks that build the same env again after dropping one. Taichi 1.7 does not give a
+dropped solver's memory back either (measured: docs/design/measurements.md), so a solver that
+nobody references any more keeps costing its memory while its compiled kernels are lost.
 
 :func:`acquire_solver` keeps every solver it builds. When a caller asks for a solver of the same
 layout, configuration, env count and sampling grid as one that only this pool still references,
@@ -47,17 +47,18 @@ class SolverPool:
 
     def acquire(self, layout: SceneLayout, config: SolverConfig, num_envs: int,
                 sample_res: Optional[Sequence[int]] = None) -> MPMSolver:
-        key = (config, int(num_envs), None if sample_res is None else tuple(int(n) for n in sample_res))
-        if self.enabled:
-            solver = self._take_free(layout, key)
-            if solver is not None:
-                self.reused += 1
-                return solver
-        self.built += 1
         if not self.enabled:
+            self.built += 1
             return MPMSolver(layout, config, num_envs, sample_res=sample_res)
+        key = (config, int(num_envs), None if sample_res is None else tuple(int(n) for n in sample_res))
+        solver = self._take_free(layout, key)
+        if solver is not None:
+            self.reused += 1
+            return solver
+        self.built += 1
+        # built inside the entry, so that no local name holds it while its free count is taken
         entry = _Entry(MPMSolver(layout, config, num_envs, sample_res=sample_res), key, 0)
-        entry.free_refcount = _references(entry)  # only the entry holds it yet
+        entry.free_refcount = _references(entry)
         self._entries.append(entry)
         return entry.solver
 
@@ -65,25 +66,18 @@ class SolverPool:
         matching = [e for e in self._entries if e.key == key and e.solver.layout == layout]
         if not matching:
             return None
-        free = [e for e in matching if self._is_free(e)]
+        free = [e for e in matching if _references(e) <= e.free_refcount]
         if not free:
             gc.collect()  # envs die in reference cycles: collect them before deciding
-            free = [e for e in matching if self._is_free(e)]
+            free = [e for e in matching if _references(e) <= e.free_refcount]
         if not free:
             return None
         free[0].solver.reinitialise()
         return free[0].solver
 
-    @staticmethod
-    def _is_free(entry: _Entry) -> bool:
-        return _references(entry) <= entry.free_refcount
-
     def clear(self) -> None:
         """Forget every solver (those still in use stay valid; the others are lost)."""
         self._entries.clear()
-
-    def __len__(self) -> int:
-        return len(self._entries)
 
 
 def _references(entry: _Entry) -> int:
