@@ -20,7 +20,7 @@ out: null             # JSON to merge into; null: the shipped fsc_torchrl/traini
 
 hydra:
   run:
-    dir: outputs/baselines
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

@@ -29,7 +29,7 @@ fast_compile: false   # Taichi without advanced optimisations (faster compile, s
 
 hydra:
   run:
-    dir: outputs/benchmark/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null # no .hydra/ config dump
   job:
     chdir: false      # keep the caller's working directory (relative `out` paths)

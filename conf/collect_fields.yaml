@@ -26,7 +26,7 @@ fast_compile: false      # shorter Taichi compiles, slower kernels (tests, short
 
 hydra:
   run:
-    dir: outputs/fields
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

@@ -38,7 +38,7 @@ fast_compile: false
 
 hydra:
   run:
-    dir: outputs/evaluate
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

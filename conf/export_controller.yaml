@@ -10,7 +10,7 @@ info: {}              # provenance kept in the file (e.g. the evaluation it was 
 
 hydra:
   run:
-    dir: outputs/export
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

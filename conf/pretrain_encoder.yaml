@@ -40,7 +40,7 @@ progress: true
 
 hydra:
   run:
-    dir: outputs/encoders
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

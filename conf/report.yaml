@@ -14,7 +14,7 @@ out_dir: outputs/report/${now:%Y-%m-%d_%H-%M-%S}  # convergence_<env>.png, compa
 
 hydra:
   run:
-    dir: outputs/report
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

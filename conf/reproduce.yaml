@@ -16,7 +16,7 @@ check: true          # compose and validate every planned run's training config 
 
 hydra:
   run:
-    dir: outputs/reproduce
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

@@ -17,7 +17,7 @@ threads: null
 
 hydra:
   run:
-    dir: outputs/rollout
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

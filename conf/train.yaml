@@ -74,7 +74,7 @@ plot: true                    # learning_curve.png in run_dir at the end
 
 hydra:
   run:
-    dir: outputs/train        # nothing is written here: run_dir holds the run
+    dir: .   # Hydra creates this folder even with no output_subdir; every output goes to its own option
   output_subdir: null
   job:
     chdir: false

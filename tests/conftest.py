@@ -1,6 +1,7 @@
 """Shared test setup: one Taichi runtime per test process, compiled for short build times."""
 
 import os
+from pathlib import Path
 
 import pytest
 import torch
@@ -14,6 +15,35 @@ def pytest_configure(config):
     # sharing the cores: one Taichi thread each.
     threads = 1 if os.environ.get("PYTEST_XDIST_WORKER") else None
     init_taichi("cpu", threads=threads, fast_compile=True)
+    if not hasattr(config, "workeroutput"):  # the controller (or a run without xdist)
+        config._checkout_before = _checkout_paths()
+
+
+# -- tests write only under tmp_path: the session fails when the checkout has a new path after it
+
+ROOT = Path(__file__).resolve().parents[1]
+#: what Python, pytest and the install write by design
+UNWATCHED = {".git", ".venv", "__pycache__", ".pytest_cache"}
+
+
+def _checkout_paths() -> set:
+    paths = set()
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in UNWATCHED and not d.endswith(".egg-info")]
+        rel = Path(folder).relative_to(ROOT)
+        paths.update(str(rel / name) for name in dirs + files)
+    return paths
+
+
+def _report_new_checkout_paths(session):
+    before = getattr(session.config, "_checkout_before", None)
+    if before is None:
+        return
+    new = sorted(_checkout_paths() - before)
+    if new:
+        shown = ", ".join(new[:10]) + (f" and {len(new) - 10} more" if len(new) > 10 else "")
+        session.config._checkout_written = f"tests wrote into the checkout (only tmp_path is theirs): {shown}"
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture
@@ -37,6 +67,8 @@ def _pool_counts() -> tuple:
 def pytest_sessionfinish(session):
     if hasattr(session.config, "workeroutput"):  # a pytest-xdist worker: report to the controller
         session.config.workeroutput["solver_pool"] = _pool_counts()
+    else:
+        _report_new_checkout_paths(session)
 
 
 @pytest.hookimpl(optionalhook=True)
@@ -52,3 +84,5 @@ def pytest_terminal_summary(terminalreporter, config):
         return
     built, reused = getattr(config, "_solver_pool_totals", None) or _pool_counts()
     terminalreporter.write_line(f"solvers: {built} built (compiled), {reused} reused (fsc_torchrl.sim.solver_pool)")
+    if getattr(config, "_checkout_written", None):
+        terminalreporter.write_line(config._checkout_written, red=True)

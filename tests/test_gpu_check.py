@@ -14,14 +14,18 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "recipes" / "gpu_check.py"
-#: the CPU dry run: every size tiny, one Taichi and one torch thread per process
+#: the CPU dry run: every size tiny, one Taichi and one torch thread per process. Two agreement
+#: scenes cover both kinds of commands (the spoon's, the walls') and the two-phase coupling, and
+#: the benchmark runs the 3D scene: each scene left out saves a compile on both sides (the schedules'
+#: agreement itself is tests/test_solver.py's)
 DRY_RUN = [
-    "arch=cpu", "threads=1", "torch_threads=1", "fast_compile=true", "agreement.steps=3",
-    "agreement.repeat=false", "benchmark.scenes.paper2d=[1]", "benchmark.scenes.paper3d=[1]", "benchmark.steps=3",
+    "arch=cpu", "threads=1", "torch_threads=1", "fast_compile=true", "agreement.steps=3", "agreement.repeat=false",
+    "~agreement.scenes.scoop_shared", "~agreement.scenes.balance_small", "~benchmark.scenes.paper2d",
+    "benchmark.scenes.paper3d=[1]", "benchmark.steps=3",
     "benchmark.max_warmup_steps=3", "train.total_frames=400", "train.frames_per_batch=200",
     "train.init_random_frames=200", "train.num_envs=4", "train.eval_episodes=2", "train.eval_num_envs=2",
 ]
-AGREEMENT_SCENES = {"scoop_shared", "scoop_two_phase", "squeeze", "balance_small"}
+AGREEMENT_SCENES = {"scoop_two_phase", "squeeze"}
 
 
 def run_check(tmp_path, *args, timeout):
@@ -65,7 +69,6 @@ def test_cpu_dry_run_writes_the_whole_report(tmp_path):
         assert sides[side]["returncode"] == 0 and sides[side]["runtime_arch"] == "cpu"
         assert set(sides[side]["scenes"]) == AGREEMENT_SCENES
         assert all(s["schedule"] == schedule and s["steps"] == 3 for s in sides[side]["scenes"].values())
-    assert sides["env_parallel"]["scenes"]["balance_small"]["grid"] == [40, 24, 16]  # 3D, small quality
     assert sides["particle_parallel"]["scenes"]["scoop_two_phase"]["rigid_coupling"] == "two_phase"
     assert agreement["tolerance"] == {"atol": 1e-4, "driver_atol": 1e-6}
     assert set(agreement["scenes"]) == AGREEMENT_SCENES
@@ -74,12 +77,12 @@ def test_cpu_dry_run_writes_the_whole_report(tmp_path):
         assert scene["pass"] and not scene["reasons"], (name, scene)
         assert final["active_particles"] > 0 and final["active_mismatch"] == 0 and final["unstable"] == []
         assert final["max_abs"]["p_x"] <= 1e-4 and scene["first"]["max_abs"]["p_x"] <= 1e-4
-    assert {"body_position", "driver_center"} <= set(agreement["scenes"]["scoop_shared"]["final"]["max_abs"])
+    assert {"body_position", "driver_center"} <= set(agreement["scenes"]["scoop_two_phase"]["final"]["max_abs"])
     assert "wall_position" in agreement["scenes"]["squeeze"]["final"]["max_abs"]
 
     # benchmarks: one recipes/benchmark.py JSON per scene and env count
     bench = report["phases"]["benchmark"]
-    assert [(r["scene"], r["num_envs"]) for r in bench["table"]] == [("paper2d", 1), ("paper3d", 1)]
+    assert [(r["scene"], r["num_envs"]) for r in bench["table"]] == [("paper3d", 1)]
     assert all(r["arch"] == "cpu" and r["ms_per_step"] > 0 for r in bench["table"])
     assert all(r["result"]["steps"] == 3 and r["wall_s"] > 0 for r in bench["runs"])
 
