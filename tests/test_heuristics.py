@@ -1,53 +1,47 @@
-"""Scripted baselines (the squeeze one is compared with random actions in test_squeeze.py)."""
+"""Scripted baselines against the stored random-actions baselines (squeeze_single_wall's in test_squeeze.py)."""
 
 import numpy as np
 import pytest
 import torch
-from torchrl.envs.utils import RandomPolicy
 
 from fsc_torchrl.envs import make_env
 from fsc_torchrl.envs.heuristics import ScoopTargetHeuristic, make_heuristic
+from fsc_torchrl.training.baselines import load_baselines
 
 
-def _mean_returns(env, seeds) -> dict:
-    """Mean episode return of the heuristic and of uniform random actions over ``seeds`` x
-    ``num_envs`` episodes (each env seeded by ``env.set_seed``)."""
-    out = {}
-    for name in ("heuristic", "random"):
-        returns = []
-        for seed in seeds:
-            env.set_seed(seed)
-            torch.manual_seed(seed)
-            policy = make_heuristic(env) if name == "heuristic" else RandomPolicy(env.action_spec)
-            td = env.rollout(env.task.max_steps, policy, break_when_any_done=False)
-            returns.append(td["next", "reward"].sum(1).mean().item())
-        out[name] = float(np.mean(returns))
-    return out
+def _heuristic_returns(env, seed) -> np.ndarray:
+    """Episode returns of the task's heuristic on ``num_envs`` episodes from ``env.set_seed(seed)``."""
+    env.set_seed(seed)
+    torch.manual_seed(seed)
+    td = env.rollout(env.task.max_steps, make_heuristic(env), break_when_any_done=False)
+    return td["next", "reward"].sum(1).squeeze(-1).numpy()
 
 
-# Measured over 64 episodes (seeds 100-107 x 8 envs, small quality; mean +- standard error):
-#   scoop_balls            heuristic 114.7 +- 17.9   random  58.1 +- 10.6
-#   scoop_target_balls     heuristic  93.4 +- 17.8   random   4.0 +-  8.5  (dive beside, slide under, rise)
-# and over 32 episodes (seeds 100-103):
-#   squeeze_double_walls   heuristic 700.4 +- 57.0   random 322.6 +- 60.8
-#   squeeze_target_balls   heuristic 354.4 +- 32.1   random  61.9 +- 24.3
-# The tests below use 8 of those episodes (seed 100; the runs are deterministic), where the
-# heuristic leads random actions by 162 (scoop_balls), 98 (scoop_target_balls), 336
-# (squeeze_double_walls) and 168 (squeeze_target_balls); the margins are about half the 64- and
-# 32-episode gaps above (scoop_target_balls' returns are all-or-nothing per episode, a good ball
-# scooped early ~200, a bad one alone ~-70). squeeze_single_wall is checked in test_squeeze.py.
+# The random-actions reference is the stored baseline (fsc_torchrl/training/baselines.json, small
+# quality, evaluate's protocol: mean +- standard error), as the shipped controllers' check uses it:
+#   scoop_balls            random  51.5 +-  4.0 (512 episodes)   heuristic  99.2 +-  6.4
+#   scoop_target_balls     random  -3.2 +-  4.5 (256 episodes)   heuristic 105.6 +-  9.2
+#   squeeze_double_walls   random 409.5 +- 33.2  (64 episodes)   heuristic 765.7 +- 34.5
+#   squeeze_target_balls   random  48.8 +- 24.6  (64 episodes)   heuristic 387.7 +- 20.8
+# The tests run the heuristic on 8 episodes (seed 100; the runs are deterministic), where it leads
+# that reference by 167 (scoop_balls), 88 (scoop_target_balls), 274 (squeeze_double_walls) and
+# 231 (squeeze_target_balls); the margins are about half of those leads (scoop_target_balls'
+# returns are all-or-nothing per episode, a good ball scooped early ~200, a bad one alone ~-70).
+# squeeze_single_wall is checked in test_squeeze.py.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, margin", [
-    ("scoop_balls", 25.0),
+    ("scoop_balls", 80.0),
     ("scoop_target_balls", 45.0),
     ("squeeze_double_walls", 150.0),
     ("squeeze_target_balls", 120.0),
 ])
 def test_heuristic_beats_random(name, margin):
     env = make_env(name, num_envs=8, seed=0)
-    returns = _mean_returns(env, seeds=(100,))
-    print(name, returns)
-    assert returns["heuristic"] > returns["random"] + margin, returns
+    random_actions = load_baselines(name, env.task.config.quality)["random"]
+    returns = _heuristic_returns(env, seed=100)
+    print(f"\n{name}: heuristic {returns.mean():.1f} over {len(returns)} episodes, random actions "
+          f"{random_actions['mean']:.1f} +- {random_actions['se']:.1f}")
+    assert returns.mean() > random_actions["mean"] + margin, (returns, random_actions)
 
 
 def test_scoop_heuristic_plunges_to_the_floor_then_holds_upright_at_the_goal():

@@ -475,8 +475,12 @@ def test_truncated_checkpoint_is_detected_and_the_previous_one_kept(tmp_path, ca
     assert path == older and loaded["counters"]["frames"] == 200
     assert "skipping corrupt checkpoint" in caplog.text
     assert older.exists() and newest.exists()  # nothing is deleted by a failed load
+    updates_log = run_dir / "logs" / "scalars" / "train" / "updates.csv"
+    assert sum(1 for _ in open(updates_log)) == 4  # logged up to 400 frames, the lost checkpoint's
     summary = train(resume_config(tiny(run_dir, f"resume={run_dir}")))
     assert summary["frames"] == 400 and summary["updates"] == 100
+    # the resume dropped the lines past its checkpoint (200 frames), then logged 300 and 400 again
+    assert [line.split(",")[0] for line in open(updates_log)] == ["100", "200", "300", "400"]
 
 
 def test_recipes_train_evaluate_report(tmp_path):

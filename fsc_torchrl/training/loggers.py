@@ -1,7 +1,8 @@
 """Run logging through TorchRL's loggers (``torchrl.record.loggers``).
 
 Every run writes CSV scalars (``CSVLogger``: ``<run_dir>/logs/scalars/<name>.csv``, one
-``step,value`` line per call, appended across resumes) because the learning-curve plot and
+``step,value`` line per call, appended across resumes; a resume first drops the lines past its
+checkpoint, logged by a session that was killed before its next checkpoint) because the learning-curve plot and
 ``recipes/report.py`` read them; ``logger=wandb`` (offline unless configured) or
 ``logger=tensorboard`` log the same scalars there too. Steps are env frames.
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import logging
+import os
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -63,7 +65,7 @@ class RunLogger:
         backend = logger_cfg.backend
         if backend not in LOGGER_BACKENDS:
             raise ValueError(f"unknown logger {backend!r}; valid: {list(LOGGER_BACKENDS)}")
-        run_dir = Path(run_dir)
+        self.run_dir = run_dir = Path(run_dir)
         self.loggers: List[Logger] = [CSVLogger(CSV_EXP_NAME, log_dir=str(run_dir))]
         if backend == "wandb":
             self.loggers.append(_wandb_logger(logger_cfg, run_dir, exp_name))
@@ -76,6 +78,25 @@ class RunLogger:
                 continue
             for logger in self.loggers:
                 logger.log_scalar(name, float(value), step=int(step))
+
+    def discard_after(self, step: int) -> int:
+        """Drop the CSV lines logged past ``step`` (a resume from a checkpoint at ``step``: what a
+        killed session logged after it describes work the resumed run does again). Each file is
+        rewritten atomically; returns the number of lines dropped. The dashboards keep theirs
+        (wandb and TensorBoard show the later value of a step logged twice)."""
+        dropped = 0
+        for path in sorted(scalars_dir(self.run_dir).rglob("*.csv")):
+            with open(path, newline="") as fh:
+                rows = list(csv.reader(fh))
+            kept = [row for row in rows if not _logged_after(row, step)]
+            if len(kept) == len(rows):
+                continue
+            dropped += len(rows) - len(kept)
+            tmp = path.with_name(path.name + ".tmp")
+            with open(tmp, "w", newline="") as fh:
+                csv.writer(fh, lineterminator="\n").writerows(kept)  # as CSVLogger writes them
+            os.replace(tmp, path)
+        return dropped
 
     @property
     def dashboards(self) -> List[Logger]:
@@ -125,6 +146,13 @@ class RunLogger:
             finish = getattr(getattr(logger, "experiment", None), "finish", None)
             if callable(finish):
                 finish()
+
+
+def _logged_after(row: List[str], step: int) -> bool:
+    try:
+        return len(row) == 2 and int(float(row[0])) > step
+    except ValueError:
+        return False
 
 
 def read_scalar(run_dir, name: str) -> Tuple[np.ndarray, np.ndarray]:

@@ -267,6 +267,10 @@ class Trainer:
                 gen.set_state(state["generators"][name])
         self.counters = Counters(**state["counters"])
         self._session_wall = self.counters.wall_clock_s
+        dropped = self.logger.discard_after(self.counters.frames)
+        if dropped:
+            log.info("dropped %d log lines past the checkpoint's %d frames (a killed session's)", dropped,
+                     self.counters.frames)
         if self.builder is not None and state["builder"] is not None:
             self.builder.load_state_dict(state["builder"])
             # the envs restart with fresh episodes: the pending rows end here, as at a time limit
