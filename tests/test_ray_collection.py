@@ -15,8 +15,8 @@ from tensordict.nn import TensorDictModule
 from countdown_env import CountdownEnv
 from fsc_torchrl.training import compose_config, train, validate_config
 from fsc_torchrl.training.collection import copy_for_acting
-from fsc_torchrl.training.ray_collection import (WorkerLost, make_ray_collector, random_frames_of_workers,
-                                                 require_ray, worker_seeds)
+from fsc_torchrl.training.ray_collection import (RAY_WORKER_NICENESS_VAR, WorkerLost, make_ray_collector,
+                                                 random_frames_of_workers, require_ray, worker_seeds)
 
 from test_collection import Gain, resume_counts_like
 from test_training import TINY as TINY_SYNC
@@ -32,10 +32,18 @@ def local_ray():
     """One local Ray instance for the module; its workers import this folder's helpers."""
     tests = str(Path(__file__).parent)
     path = os.pathsep.join([tests, *[p for p in sys.path if p]])
+    # the workers at the test process's priority, as ensure_ray starts them: at Ray's default 15
+    # nice levels down they starved beside the other pytest-xdist worker (a 20 s test took 130 s)
+    niceness = os.environ.get(RAY_WORKER_NICENESS_VAR)
+    os.environ[RAY_WORKER_NICENESS_VAR] = "0"
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": path}})
     yield
     ray.shutdown()
+    if niceness is None:
+        os.environ.pop(RAY_WORKER_NICENESS_VAR)
+    else:
+        os.environ[RAY_WORKER_NICENESS_VAR] = niceness
 
 
 def make_countdown_env():
@@ -76,6 +84,17 @@ def test_ray_workers_act_with_the_weights_of_one_learner_batch_ago_and_a_dead_on
     assert shapes == [(4, 5)] * 4  # 2 workers x 2 envs, 10 frames from each worker
     assert lost.value.worker == 1
     assert collector.collected_frames == 80  # the batch the dead worker was part of is not counted
+
+
+def test_a_worker_that_died_after_delivering_its_batch_is_reported_by_the_weight_push(local_ray):
+    collector, _ = gain_collector(total_frames=200)
+    try:
+        ray.kill(collector.remote_collectors[1], no_restart=True)
+        with pytest.raises(WorkerLost, match="worker 1 of 2 died") as lost:
+            collector._push_weights()  # what the schedule does once the batch of every worker is in
+    finally:
+        collector.shutdown()
+    assert lost.value.worker == 1
 
 
 @pytest.mark.slow

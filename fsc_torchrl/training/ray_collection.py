@@ -164,14 +164,35 @@ def _ray_collector_class():
     class RayTrainingCollector(RayCollector):
         """RayCollector with the training schedule of this module's docstring: one batch of every
         worker per learner batch, next batch requested (after a weight push) before the learner
-        gets the current one, dead workers reported as :class:`WorkerLost`."""
+        gets the current one, dead workers reported as :class:`WorkerLost` (found by the batch they
+        no longer deliver, or by the weight push when they died after delivering it)."""
 
         def __init__(self, *args, trained_policy, **kwargs) -> None:
             self._trained_policy = trained_policy
             super().__init__(*args, sync=True, update_after_each_batch=False, **kwargs)
 
         def _push_weights(self) -> None:
-            self.update_policy_weights_(TensorDict.from_module(self._trained_policy).data)
+            from ray.exceptions import RayActorError
+
+            try:
+                self.update_policy_weights_(TensorDict.from_module(self._trained_policy).data)
+            except RayActorError as err:  # a worker that died after it delivered its batch
+                raise WorkerLost(self._index_of(err), len(self.remote_collectors), err) from err
+
+        def _index_of(self, err: BaseException) -> int:
+            """Which worker ``err`` (a RayActorError) is about: by its actor id, else the first
+            worker that does not answer."""
+            import ray
+
+            ids = [worker._actor_id.hex() for worker in self.remote_collectors]
+            if getattr(err, "actor_id", None) in ids:
+                return ids.index(err.actor_id)
+            for index, worker in enumerate(self.remote_collectors):
+                try:
+                    ray.get(worker.__ray_ready__.remote(), timeout=30)
+                except Exception:
+                    return index
+            return -1  # every worker answers: the error names none of them
 
         def _gather(self, pending: Sequence) -> List[TensorDictBase]:
             import ray
