@@ -1,4 +1,5 @@
-"""Shared test setup: one Taichi runtime per test process, compiled for short build times."""
+"""Shared test setup: one Taichi runtime per test process, compiled for short build times; the
+solver pool's counts in the summary; a session that leaves a new path in the checkout fails."""
 
 import os
 from pathlib import Path

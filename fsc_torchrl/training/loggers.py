@@ -2,8 +2,8 @@
 
 Every run writes CSV scalars (``CSVLogger``: ``<run_dir>/logs/scalars/<name>.csv``, one
 ``step,value`` line per call, appended across resumes; a resume first drops the lines past its
-checkpoint, logged by a session that was killed before its next checkpoint) because the learning-curve plot and
-``recipes/report.py`` read them; ``logger=wandb`` (offline unless configured) or
+checkpoint, logged by a session killed before its next checkpoint) because the learning-curve
+plot and ``recipes/report.py`` read them; ``logger=wandb`` (offline unless configured) or
 ``logger=tensorboard`` log the same scalars there too. Steps are env frames.
 
 With a dashboard backend and ``logger.media: true`` the end of a run also goes there as media
