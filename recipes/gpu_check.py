@@ -5,7 +5,7 @@ are they, and does training run on the GPU; everything in one JSON.
     python recipes/gpu_check.py arch=cpu threads=1 fast_compile=true agreement.steps=3 \\
         benchmark.scenes.paper2d=[1,2] benchmark.scenes.paper3d=[1,2] benchmark.steps=3 \\
         benchmark.max_warmup_steps=3 train.total_frames=400 train.frames_per_batch=200 \\
-        train.init_random_frames=200                 # the CPU dry run (tests/test_gpu_check.py)
+        train.init_random_frames=200                 # a CPU dry run (tests/test_gpu_check.py runs a smaller one)
 
 Writes ``<out_dir>/gpu_check.json`` (default ``outputs/gpu_check/<time>/``) and, next to it,
 ``logs/`` (each subprocess's output), ``agreement/`` (the final states, ``.npz``),

@@ -32,18 +32,14 @@ def local_ray():
     """One local Ray instance for the module; its workers import this folder's helpers."""
     tests = str(Path(__file__).parent)
     path = os.pathsep.join([tests, *[p for p in sys.path if p]])
-    # the workers at the test process's priority, as ensure_ray starts them: at Ray's default 15
-    # nice levels down they starved beside the other pytest-xdist worker (a 20 s test took 130 s)
-    niceness = os.environ.get(RAY_WORKER_NICENESS_VAR)
-    os.environ[RAY_WORKER_NICENESS_VAR] = "0"
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {"PYTHONPATH": path}})
-    yield
-    ray.shutdown()
-    if niceness is None:
-        os.environ.pop(RAY_WORKER_NICENESS_VAR)
-    else:
-        os.environ[RAY_WORKER_NICENESS_VAR] = niceness
+    with pytest.MonkeyPatch.context() as patch:
+        # the workers at the test process's priority, as ensure_ray starts them: at Ray's default
+        # 15 nice levels down they starved beside the other pytest-xdist worker (22 s -> 130 s)
+        patch.setenv(RAY_WORKER_NICENESS_VAR, "0")
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {"PYTHONPATH": path}})
+        yield
+        ray.shutdown()
 
 
 def make_countdown_env():

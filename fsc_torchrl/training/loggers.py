@@ -149,10 +149,18 @@ class RunLogger:
 
 
 def _logged_after(row: List[str], step: int) -> bool:
+    logged = _step_of(row)
+    return logged is not None and logged > step
+
+
+def _step_of(row: List[str]) -> Optional[int]:
+    """The step of a ``step,value`` CSV line; None for anything else."""
+    if len(row) != 2:
+        return None
     try:
-        return len(row) == 2 and int(float(row[0])) > step
+        return int(float(row[0]))
     except ValueError:
-        return False
+        return None
 
 
 def read_scalar(run_dir, name: str) -> Tuple[np.ndarray, np.ndarray]:
@@ -164,9 +172,10 @@ def read_scalar(run_dir, name: str) -> Tuple[np.ndarray, np.ndarray]:
     by_step: Dict[int, float] = {}
     with open(path, newline="") as fh:
         for row in csv.reader(fh):
-            if len(row) == 2:
+            step = _step_of(row)
+            if step is not None:
                 try:
-                    by_step[int(float(row[0]))] = float(row[1])
+                    by_step[step] = float(row[1])
                 except ValueError:
                     continue
     steps = np.array(sorted(by_step), dtype=np.int64)

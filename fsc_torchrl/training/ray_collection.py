@@ -58,9 +58,10 @@ RAY_WORKER_NICENESS_VAR = "RAY_worker_niceness"
 class WorkerLost(RuntimeError):
     """A Ray collector worker died; the batch it was collecting is dropped (never counted)."""
 
-    def __init__(self, worker: int, workers: int, cause: BaseException, then: str = "") -> None:
+    def __init__(self, worker: Optional[int], workers: int, cause: BaseException, then: str = "") -> None:
         self.worker, self.workers, self.cause = worker, workers, cause
-        super().__init__(f"Ray collector worker {worker} of {workers} died ({type(cause).__name__}: {cause}); "
+        who = f"worker {worker} of {workers}" if worker is not None else f"one of the {workers} workers"
+        super().__init__(f"Ray collector {who} died ({type(cause).__name__}: {cause}); "
                          f"the batch in flight is dropped" + (f"; {then}" if then else ""))
 
 
@@ -179,20 +180,12 @@ def _ray_collector_class():
             except RayActorError as err:  # a worker that died after it delivered its batch
                 raise WorkerLost(self._index_of(err), len(self.remote_collectors), err) from err
 
-        def _index_of(self, err: BaseException) -> int:
-            """Which worker ``err`` (a RayActorError) is about: by its actor id, else the first
-            worker that does not answer."""
-            import ray
-
+        def _index_of(self, err: BaseException) -> Optional[int]:
+            """Which worker ``err`` (a RayActorError: a killed or crashed actor names itself) is
+            about; None when it names none of them."""
             ids = [worker._actor_id.hex() for worker in self.remote_collectors]
-            if getattr(err, "actor_id", None) in ids:
-                return ids.index(err.actor_id)
-            for index, worker in enumerate(self.remote_collectors):
-                try:
-                    ray.get(worker.__ray_ready__.remote(), timeout=30)
-                except Exception:
-                    return index
-            return -1  # every worker answers: the error names none of them
+            actor_id = getattr(err, "actor_id", None)
+            return ids.index(actor_id) if actor_id in ids else None
 
         def _gather(self, pending: Sequence) -> List[TensorDictBase]:
             import ray
