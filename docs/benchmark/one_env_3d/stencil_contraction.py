@@ -1,4 +1,5 @@
-"""Would contracting the quadratic stencil one axis at a time make P2G and G2P cheaper?
+"""Would contracting the quadratic stencil one axis at a time, or packing a node's momentum and
+mass into one 4-vector, make P2G and G2P cheaper?
 
 Issue 14 item 9 asks for 30 ms per control step of one full-pool paper3d env; P2G and G2P are
 ~90% of a step (docs/design/measurements.md). The solver loops over the ``3^dim`` stencil nodes
@@ -6,6 +7,8 @@ with the product weight ``wx*wy*wz`` at each. The same sums can be taken axis by
 ``w_k g`` along the last axis first, then along the others, carrying the offset-weighted sums
 that make up the APIC matrix; P2G builds the momentum ``q0 + A off`` incrementally per axis.
 Same math, another summation order: not bit-identical to the solver's loops (roundoff-level).
+Packed P2G: the solver's loop, but each node's momentum and mass in one ``vec4`` (16 bytes, one
+read-modify-write per node instead of two in two arrays); the same sums in the same order.
 
 Standalone kernels with the solver's shapes (20 000 particles sorted by node in a 0.6 x 0.4 x 0.4 m
 block of the 80x48x32 grid, 20 substeps; 2D: 7 000 particles, 128x128, 40 substeps), one thread, taking turns in one
@@ -35,6 +38,7 @@ class Case:
         self.m = ti.field(ti.f32, shape=(1, n))
         self.gv = ti.Vector.field(dim, ti.f32, shape=(1,) + res)
         self.gm = ti.field(ti.f32, shape=(1,) + res)
+        self.g4 = ti.Vector.field(dim + 1, ti.f32, shape=(1,) + res)  # momentum and mass, packed
         rng = np.random.default_rng(seed)
         # a block of fluid in [lo, hi] (metres), at least two cells inside the grid on every side
         assert all(2 <= l * self.inv_dx and h * self.inv_dx <= r - 3 for l, h, r in zip(lo, hi, res))
@@ -142,11 +146,39 @@ class Case:
                                 self.gm[0, idx] = self.gm[0, idx] + wt * mp
 
 
+    @ti.kernel
+    def p2g_packed(self):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for s in range(self.substeps):
+                for p in range(self.n):
+                    base, fx, w = stencil(self.x[0, p] * self.inv_dx)
+                    mp = self.m[0, p]
+                    a = mp * self.C[0, p] / self.inv_dx
+                    q0 = mp * self.v[0, p] - a @ fx
+                    for off in ti.static(stencil_offsets(self.dim)):  # the solver's loop, one array
+                        wt = stencil_weight(w, off)
+                        idx = base + off
+                        q = q0 + a @ off
+                        if ti.static(self.dim == 2):
+                            self.g4[0, idx] = self.g4[0, idx] + wt * ti.Vector([q[0], q[1], mp])
+                        else:
+                            self.g4[0, idx] = self.g4[0, idx] + wt * ti.Vector([q[0], q[1], q[2], mp])
+
+    def split_grid(self):
+        """(momentum, mass) of whichever P2G ran last: the packed array's if it holds any mass."""
+        g4 = self.g4.to_numpy()
+        if np.abs(g4[..., -1]).max() > 0:
+            return g4[..., :-1], g4[..., -1]
+        return self.gv.to_numpy(), self.gm.to_numpy()
+
+
 def race(case, pair, reps, read):
     outputs = []
     for fn in pair:  # compile, and the result of one launch from the same grid
         case.gv.from_numpy(case.gv_init)
         case.gm.fill(0.0)
+        case.g4.from_numpy(np.concatenate([case.gv_init, np.zeros_like(case.gv_init[..., :1])], axis=-1))
         fn()
         ti.sync()
         outputs.append(read())
@@ -170,10 +202,12 @@ def main() -> None:
     c2 = Case(2, 7000, (128, 128), 40, dx=1 / 128, lo=(0.1, 0.1), hi=(0.9, 0.5))
     runs = (("3D G2P", c3, (c3.g2p_nodes, c3.g2p_axes), lambda c=c3: (c.v.to_numpy(), c.C.to_numpy())),
             ("3D P2G", c3, (c3.p2g_nodes, c3.p2g_axes), lambda c=c3: (c.gv.to_numpy(), c.gm.to_numpy())),
+            ("3D P2G packed", c3, (c3.p2g_nodes, c3.p2g_packed), c3.split_grid),
             ("2D G2P", c2, (c2.g2p_nodes, c2.g2p_axes), lambda c=c2: (c.v.to_numpy(), c.C.to_numpy())))
     for name, case, pair, read in runs:
         (nodes, axes), diff = race(case, pair, args.reps, read)
-        print(f"{name}: node loop {nodes[0]:.1f} ms (median {nodes[1]:.1f}), axis by axis {axes[0]:.1f} ms "
+        other = "packed" if "packed" in name else "axis by axis"
+        print(f"{name}: node loop {nodes[0]:.1f} ms (median {nodes[1]:.1f}), {other} {axes[0]:.1f} ms "
               f"(median {axes[1]:.1f}): {nodes[0] / axes[0]:.2f}x fastest, {nodes[1] / axes[1]:.2f}x median; "
               f"largest relative difference {diff:.1e}")
 
