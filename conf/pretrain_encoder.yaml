@@ -25,6 +25,7 @@ train:                   # fsc_torchrl.features.training.TrainSettings
   lr_schedule: cosine    # cosine | constant
   eval_every: 500
   seed: 0
+  checkpoint_every: 100  # steps between writes of <out_dir>/train_state.pt (resume=true continues from it)
 
 device: cpu              # cpu | cuda | auto (cuda if available)
 threads: null            # torch CPU threads; null: torch's default
@@ -34,6 +35,7 @@ logger:
   project: fsc_torchrl   # wandb project
   offline: true          # wandb: no network
 
+resume: false            # true: continue the unfinished run in out_dir (its train_state.pt)
 out_dir: null            # best.pt, summary.json, logs/; null: outputs/encoders/<family>_<quality>
 install: null            # null | cache (~/.cache/fsc_torchrl/encoders) | package (shipped: fsc_torchrl/features/pretrained)
 progress: true

@@ -8,7 +8,9 @@ train/validation errors (torchrl CSVLogger by default; ``logger.backend=wandb`` 
 W&B run) and saves the best checkpoint by validation error as ``<out_dir>/best.pt``, with the
 held-out relative error and the mean-field baseline's in its metadata (and ``summary.json``).
 ``install=cache`` (or ``package``) copies it to where :func:`fsc_torchrl.features.load_encoder`
-finds it.
+finds it. Every ``train.checkpoint_every`` steps the whole training state goes to
+``<out_dir>/train_state.pt`` (removed when the run has finished); ``resume=true`` continues a run
+that was stopped, with the weights an uninterrupted run would reach.
 """
 
 import json
@@ -23,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 INSTALL_TARGETS = ("cache", "package")
 LOGGER_BACKENDS = ("csv", "wandb", "none")
+STATE_FILE = "train_state.pt"  # the resumable training state, in out_dir
 
 
 def _device(name: str):
@@ -76,6 +79,8 @@ def run(cfg: DictConfig) -> dict:
         raise SystemExit(f"data_envs {wrong} are not of task family {family!r} (env={name})")
     if cfg.install not in (None,) + INSTALL_TARGETS:
         raise SystemExit(f"unknown install target {cfg.install!r}; valid: null, {list(INSTALL_TARGETS)}")
+    if not isinstance(cfg.resume, bool):
+        raise SystemExit(f"resume must be true or false (the run it continues is out_dir's), got {cfg.resume!r}")
     if cfg.threads:
         torch.set_num_threads(int(cfg.threads))
     device = _device(cfg.device)
@@ -96,6 +101,13 @@ def run(cfg: DictConfig) -> dict:
     model = FieldAutoencoder(model_cfg, mask=mask, scale=channel_scale(train, mask))
     settings = TrainSettings(device=device, **OmegaConf.to_container(cfg.train))
     out_dir = Path(cfg.out_dir or f"outputs/encoders/{family}_{quality}")
+    state_path = out_dir / STATE_FILE
+    if state_path.exists() and not cfg.resume:
+        raise SystemExit(f"{out_dir} holds the state of an unfinished training run ({state_path}): "
+                         f"resume=true continues it; delete the file to start over")
+    if cfg.resume and not state_path.exists():
+        done = " (its run has finished: summary.json)" if (out_dir / "summary.json").exists() else ""
+        raise SystemExit(f"resume=true but {out_dir} holds no training state {STATE_FILE}{done}")
     out_dir.mkdir(parents=True, exist_ok=True)
     exp_name = f"{family}_{quality}_{time.strftime('%Y%m%d-%H%M%S')}"
     logger = _logger(cfg, out_dir, exp_name)
@@ -115,7 +127,8 @@ def run(cfg: DictConfig) -> dict:
         save_autoencoder(m, best_path, {**base_meta, **metrics, "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
 
     log = (lambda k, v, step: logger.log_scalar(k, v, step=step)) if logger is not None else None
-    best = train_autoencoder(model, train, val, settings, log=log, on_best=on_best, progress=cfg.progress)
+    best = train_autoencoder(model, train, val, settings, log=log, on_best=on_best, progress=cfg.progress,
+                             state_path=state_path)
     summary = {**base_meta, **best, "checkpoint": str(best_path), "checkpoint_bytes": best_path.stat().st_size}
     if cfg.install:
         target_dir = cache_dir() if cfg.install == "cache" else PACKAGE_DIR
@@ -126,6 +139,7 @@ def run(cfg: DictConfig) -> dict:
         tmp.replace(target)  # atomic: load_encoder never sees a partial copy
         summary["installed"] = str(target)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    state_path.unlink()  # finished: best.pt and summary.json are the run's result
     print(f"best: step {best['step']}, held-out relative error {best['val_rel_error']:.4f} "
           f"(mean-field baseline {best['mean_field_rel_error']:.4f}) -> {best_path}"
           + (f", installed as {summary['installed']}" if cfg.install else ""))

@@ -7,12 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 
-from fsc_torchrl.features import load_encoder, read_metadata
+from fsc_torchrl.features import CheckpointError, load_encoder, read_metadata
 from fsc_torchrl.features.collection import CollectionSettings
 from fsc_torchrl.features.dataset import SPLIT_BLOCK, FieldStore, is_validation_episode
+from fsc_torchrl.features.training import STATE_FORMAT, STATE_VERSION
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -93,3 +95,17 @@ def test_collect_then_pretrain_end_to_end(tmp_path, monkeypatch):
     assert json.loads((out / "summary.json").read_text())["checkpoint"] == str(out / "best.pt")
     assert list((out / "logs").glob("*/scalars/val/rel_error.csv"))  # the CSV logger wrote the curve
     assert load_encoder(result["installed"]).latent_dim == 8
+    assert not (out / "train_state.pt").exists()  # a finished run leaves its result, not its state
+    pretrain = ["env=scoop_balls", f"data_root={tmp_path / 'fields'}", f"out_dir={out}", "progress=false"]
+    with pytest.raises(SystemExit, match=r"holds no training state train_state.pt \(its run has finished"):
+        _run_recipe("pretrain_encoder", pretrain + ["resume=true"])
+    (out / "train_state.pt").write_bytes(b"not a state")  # what a run killed at a bad moment could leave
+    with pytest.raises(SystemExit, match=r"unfinished training run .*resume=true continues it"):
+        _run_recipe("pretrain_encoder", pretrain)  # never trained over silently
+    with pytest.raises(CheckpointError, match=r"(?s)cannot read .*delete it to train from the start"):
+        _run_recipe("pretrain_encoder", pretrain + ["resume=true"])
+    torch.save({"format": STATE_FORMAT, "version": STATE_VERSION, "step": 3}, out / "train_state.pt")
+    with pytest.raises(CheckpointError, match=r"lacks \['identity', 'model'"):
+        _run_recipe("pretrain_encoder", pretrain + ["resume=true"])
+    with pytest.raises(SystemExit, match="resume must be true or false"):
+        _run_recipe("pretrain_encoder", pretrain + [f"resume={out}"])

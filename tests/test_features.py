@@ -18,7 +18,7 @@ from fsc_torchrl.features import (
     pool_field, read_metadata, save_autoencoder,
 )
 from fsc_torchrl.features import pretrained
-from fsc_torchrl.features.training import TrainSettings, relative_error, train_autoencoder
+from fsc_torchrl.features.training import TrainSettings, read_train_state, relative_error, train_autoencoder
 from fsc_torchrl.sim import Domain
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -177,6 +177,52 @@ def test_reconstruction_keeps_the_axes():
     assert _variation(rx, 1) < 0.05 * _variation(rx, 0)  # ... along x only
     assert _variation(ry, 0) < 0.05 * _variation(ry, 1)  # ... along y only
     assert relative_error(ae, val_x) < 0.5 and relative_error(ae, val_y) < 0.5
+
+
+class _Killed(Exception):
+    """Stands for the process being killed in the middle of a run."""
+
+
+def _resumable_case(seed: int):
+    grid, gen = (12, 8), torch.Generator().manual_seed(0)
+    fields, val = _axis_fields(64, grid, 0, gen), _axis_fields(16, grid, 1, gen)
+    torch.manual_seed(seed)  # the weights a fresh process would start from
+    ae = FieldAutoencoder(AutoencoderConfig((2, *grid), latent_dim=4, channels=(4,), min_size=6))
+    return ae, fields, val
+
+
+def test_a_killed_training_resumed_from_its_state_ends_as_an_uninterrupted_one(tmp_path):
+    settings = TrainSettings(steps=6, batch_size=8, lr=1e-2, eval_every=2, checkpoint_every=2)
+    ae, fields, val = _resumable_case(seed=0)
+    whole = train_autoencoder(ae, fields, val, settings, state_path=tmp_path / "whole.pt")
+    assert read_train_state(tmp_path / "whole.pt")["step"] == 6
+
+    def kill_at_step_4(name, value, step):
+        if step == 4:  # after step 4's update, before its state is written: step 2's is on disk
+            raise _Killed
+
+    path = tmp_path / "state.pt"
+    first, _, _ = _resumable_case(seed=0)
+    with pytest.raises(_Killed):
+        train_autoencoder(first, fields, val, settings, log=kill_at_step_4, state_path=path)
+    assert read_train_state(path)["step"] == 2
+    logged = []
+    again, _, _ = _resumable_case(seed=1)  # other initial weights: the state's must replace them
+    resumed = train_autoencoder(again, fields, val, settings, log=lambda k, v, step: logged.append((k, step)),
+                                state_path=path)
+    assert {step for _, step in logged} == {0, 4, 6}  # the baseline, then only the steps after the state
+    assert {k: v for k, v in resumed.items() if k != "train_seconds"} == \
+        {k: v for k, v in whole.items() if k != "train_seconds"}
+    for (name, a), b in zip(ae.state_dict().items(), again.state_dict().values()):
+        assert torch.equal(a, b), name
+    with pytest.raises(ValueError, match=r"settings.lr: saved 0.01, now 0.02"):
+        train_autoencoder(_resumable_case(seed=0)[0], fields, val,
+                          TrainSettings(steps=6, batch_size=8, lr=2e-2, eval_every=2), state_path=path)
+    with pytest.raises(ValueError, match=r"train_frames: saved 64, now 63"):
+        train_autoencoder(_resumable_case(seed=0)[0], fields[:63], val, settings, state_path=path)
+    path.write_bytes(b"not a state")
+    with pytest.raises(CheckpointError, match="delete it to train from the start"):
+        train_autoencoder(_resumable_case(seed=0)[0], fields, val, settings, state_path=path)
 
 
 # -- pooled baseline ----------------------------------------------------------------------------
