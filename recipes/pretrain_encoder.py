@@ -85,6 +85,15 @@ def run(cfg: DictConfig) -> dict:
         torch.set_num_threads(int(cfg.threads))
     device = _device(cfg.device)
 
+    # before the (large) data is read: a wrong resume= fails at once
+    out_dir = Path(cfg.out_dir or f"outputs/encoders/{family}_{quality}")
+    state_path = out_dir / STATE_FILE
+    if state_path.exists() and not cfg.resume:
+        raise SystemExit(f"{out_dir} holds the state of an unfinished training run ({state_path}): "
+                         f"resume=true continues it; delete the file to start over")
+    if cfg.resume and not state_path.exists():
+        done = " (its run has finished: summary.json)" if (out_dir / "summary.json").exists() else ""
+        raise SystemExit(f"resume=true but {out_dir} holds no training state {STATE_FILE}{done}")
     stores = [FieldStore.open(Path(cfg.data_root) / f"{e}_{quality}") for e in data_envs]
     shapes = {s.field_shape for s in stores}
     if len(shapes) != 1 or any(not np.array_equal(s.mask, stores[0].mask) for s in stores):
@@ -100,14 +109,6 @@ def run(cfg: DictConfig) -> dict:
                                      for k, v in OmegaConf.to_container(cfg.model).items()})
     model = FieldAutoencoder(model_cfg, mask=mask, scale=channel_scale(train, mask))
     settings = TrainSettings(device=device, **OmegaConf.to_container(cfg.train))
-    out_dir = Path(cfg.out_dir or f"outputs/encoders/{family}_{quality}")
-    state_path = out_dir / STATE_FILE
-    if state_path.exists() and not cfg.resume:
-        raise SystemExit(f"{out_dir} holds the state of an unfinished training run ({state_path}): "
-                         f"resume=true continues it; delete the file to start over")
-    if cfg.resume and not state_path.exists():
-        done = " (its run has finished: summary.json)" if (out_dir / "summary.json").exists() else ""
-        raise SystemExit(f"resume=true but {out_dir} holds no training state {STATE_FILE}{done}")
     out_dir.mkdir(parents=True, exist_ok=True)
     exp_name = f"{family}_{quality}_{time.strftime('%Y%m%d-%H%M%S')}"
     logger = _logger(cfg, out_dir, exp_name)
